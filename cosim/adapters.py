@@ -1,0 +1,407 @@
+"""Unit adapters: everything the master steps speaks one small protocol.
+
+A unit has named vector *ports* (inputs and outputs, each with a size and an
+SI unit) and implements::
+
+    initialize(t0)            set up at the start time
+    set_inputs(u)             the whole input vector (ndarray, port order)
+    step(t, h)                advance from t to t + h with inputs held
+    outputs() -> ndarray      the whole output vector at the current time
+    save_state() / restore_state(s)   exact snapshot, for rollback
+    stats                     counters (rhs evaluations, integrator steps)
+
+Implementations:
+
+* :class:`FmuModelExchangeUnit`: an FMI 3.0 model-exchange FMU loaded with
+  FMPy, integrated by SUNDIALS CVODE (BDF, Newton with a dense Jacobian, the
+  build shipped inside FMPy).  The master owns the continuous states
+  (CasADi's FMUs do not implement ``fmi3GetFMUState``), so save/restore is
+  a copy of the state vector and rollback is exact.
+* :class:`CasadiUnit`: a native block given as a CasADi function (the
+  magnetic interaction), algebraic: outputs are a function of the inputs.
+* :class:`ConstantUnit`: fixed outputs (a permanent magnet on a fixed handle).
+"""
+
+from __future__ import annotations
+
+import ctypes
+import re
+import shutil
+import tempfile
+import weakref
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import casadi as ca
+import numpy as np
+from fmpy import extract, read_model_description
+from fmpy.fmi3 import FMU3Model
+from fmpy.sundials import CVodeSolver
+from fmpy.sundials import cvode as _cv
+
+from .errors import SimulationError
+
+_SUFFIX = re.compile(r"^(.*)_([xyz])$")
+
+for _fn in ("CVodeGetNumRhsEvals", "CVodeGetNumSteps"):
+    getattr(_cv.sundials_cvode, _fn).argtypes = [ctypes.c_void_p, ctypes.POINTER(ctypes.c_long)]
+    getattr(_cv.sundials_cvode, _fn).restype = ctypes.c_int
+
+
+@dataclass(frozen=True)
+class Port:
+    """A named group of scalar variables: ``size`` values in ``unit``."""
+
+    name: str
+    unit: str
+    names: tuple[str, ...]
+    offset: int = 0
+
+    @property
+    def size(self) -> int:
+        return len(self.names)
+
+    @property
+    def slice(self) -> slice:
+        return slice(self.offset, self.offset + self.size)
+
+
+def group_ports(variables: list[tuple[str, str]]) -> dict[str, Port]:
+    """Group scalars ``(name, unit)`` into ports; ``a_x, a_y, a_z`` become port ``a``."""
+    ports: dict[str, list[tuple[str, str]]] = {}
+    for name, unit in variables:
+        m = _SUFFIX.match(name)
+        key = m.group(1) if m else name
+        ports.setdefault(key, []).append((name, unit))
+    out: dict[str, Port] = {}
+    offset = 0
+    for key, members in ports.items():
+        if len(members) != 3 and any(_SUFFIX.match(n) for n, _ in members):
+            # not a complete xyz triple: keep the scalars as they are
+            for name, unit in members:
+                out[name] = Port(name, unit, (name,), offset)
+                offset += 1
+            continue
+        units = {u for _, u in members}
+        out[key] = Port(key, units.pop(), tuple(n for n, _ in members), offset)
+        offset += len(members)
+    return out
+
+
+@dataclass
+class UnitStats:
+    rhs_evaluations: int = 0
+    integrator_steps: int = 0
+    steps: int = 0
+
+
+class Unit:
+    """Base of all units (see module docstring for the protocol)."""
+
+    name: str
+    inputs: dict[str, Port]
+    outputs_: dict[str, Port]
+    feedthrough: bool = False
+    stateful: bool = True
+
+    def __init__(self, name: str) -> None:
+        self.name = name
+        self.stats = UnitStats()
+        self.inputs = {}
+        self.outputs_ = {}
+
+    @property
+    def n_inputs(self) -> int:
+        return sum(p.size for p in self.inputs.values())
+
+    @property
+    def n_outputs(self) -> int:
+        return sum(p.size for p in self.outputs_.values())
+
+    def output_names(self) -> list[str]:
+        return [n for p in self.outputs_.values() for n in p.names]
+
+    def initialize(self, t0: float) -> None:  # pragma: no cover - interface
+        raise NotImplementedError
+
+    def set_inputs(self, u: np.ndarray) -> None:  # pragma: no cover - interface
+        raise NotImplementedError
+
+    def step(self, t: float, h: float) -> None:  # pragma: no cover - interface
+        raise NotImplementedError
+
+    def outputs(self) -> np.ndarray:  # pragma: no cover - interface
+        raise NotImplementedError
+
+    def save_state(self) -> Any:  # pragma: no cover - interface
+        raise NotImplementedError
+
+    def restore_state(self, state: Any) -> None:  # pragma: no cover - interface
+        raise NotImplementedError
+
+    def close(self) -> None:
+        pass
+
+
+class FmuModelExchangeUnit(Unit):
+    """An FMI 3.0 model-exchange FMU (FMPy) integrated by CVODE over each macro step."""
+
+    def __init__(
+        self,
+        name: str,
+        fmu_path: Path,
+        parameters: dict[str, float] | None = None,
+        initial_states: np.ndarray | None = None,
+        rtol: float = 1e-6,
+        max_steps: int = 20000,
+    ) -> None:
+        super().__init__(name)
+        self.fmu_path = Path(fmu_path)
+        self.md = read_model_description(str(fmu_path))
+        self._tmp = tempfile.mkdtemp(prefix=f"cosim-{name}-")
+        self.unzipdir = extract(str(fmu_path), unzipdir=self._tmp)
+        weakref.finalize(self, shutil.rmtree, self._tmp, True)
+        self.vr = {v.name: v.valueReference for v in self.md.modelVariables}
+        units = {v.name: (v.unit or "1") for v in self.md.modelVariables}
+        ins = [(v.name, units[v.name]) for v in self.md.modelVariables if v.causality == "input"]
+        outs = [(v.name, units[v.name]) for v in self.md.modelVariables if v.causality == "output"]
+        self.inputs = group_ports(ins)
+        self.outputs_ = group_ports(outs)
+        self.params = {v.name: float(v.start) for v in self.md.modelVariables if v.causality == "parameter"}
+        self.state_names = [d.variable.derivative.name for d in self.md.derivatives]
+        self.nx = len(self.state_names)
+        for key, value in (parameters or {}).items():
+            if key not in self.params:
+                raise KeyError(f"unit '{name}' has no parameter '{key}'")
+            self.params[key] = float(value)
+        self._in_vrs = [self.vr[n] for p in self.inputs.values() for n in p.names]
+        self._out_vrs = [self.vr[n] for p in self.outputs_.values() for n in p.names]
+        self._in_c = (ctypes.c_uint32 * len(self._in_vrs))(*self._in_vrs)
+        self._out_c = (ctypes.c_uint32 * len(self._out_vrs))(*self._out_vrs)
+        self._in_buf = (ctypes.c_double * max(len(self._in_vrs), 1))()
+        self._out_buf = (ctypes.c_double * max(len(self._out_vrs), 1))()
+        self._x = np.zeros(self.nx)
+        self._x_c = (ctypes.c_double * max(self.nx, 1))()
+        self.x0 = None if initial_states is None else np.asarray(initial_states, dtype=float)
+        self.rtol = rtol
+        self.max_steps = max_steps
+        self.t = 0.0
+        self.fmu: FMU3Model | None = None
+        self.solver: CVodeSolver | None = None
+
+    def initialize(self, t0: float) -> None:
+        self.close()
+        self.stats = UnitStats()
+        fmu = FMU3Model(
+            guid=self.md.guid,
+            unzipDirectory=self.unzipdir,
+            modelIdentifier=self.md.modelExchange.modelIdentifier,
+            instanceName=self.name,
+        )
+        fmu.instantiate()
+        names = list(self.params)
+        fmu.setFloat64([self.vr[n] for n in names], [self.params[n] for n in names])
+        fmu.enterInitializationMode(startTime=t0)
+        fmu.exitInitializationMode()
+        fmu.enterContinuousTimeMode()
+        fmu.setTime(t0)
+        self.fmu = fmu
+        self.t = t0
+        if self.x0 is not None:
+            if self.x0.shape != (self.nx,):
+                raise ValueError(f"unit '{self.name}': {self.nx} initial states expected, got {self.x0.shape}")
+            self._set_states(self.x0)
+        fmu.getContinuousStates(self._x_c, self.nx)
+        self._x[:] = np.frombuffer(self._x_c, dtype=float, count=self.nx)
+
+        class _NoInput:
+            def apply(self, t: float) -> None:
+                pass
+
+        self.solver = CVodeSolver(
+            nx=self.nx,
+            nz=0,
+            get_x=fmu.getContinuousStates,
+            set_x=fmu.setContinuousStates,
+            get_dx=fmu.getContinuousStateDerivatives,
+            get_z=lambda z, nz: None,
+            get_nominals=fmu.getNominalsOfContinuousStates,
+            set_time=fmu.setTime,
+            input=_NoInput(),
+            startTime=t0,
+            relativeTolerance=self.rtol,
+            maxNumSteps=self.max_steps,
+        )
+
+    def _set_states(self, x: np.ndarray) -> None:
+        assert self.fmu is not None
+        self._x_c[: self.nx] = x.tolist()
+        self.fmu.setContinuousStates(self._x_c, self.nx)
+
+    def set_inputs(self, u: np.ndarray) -> None:
+        assert self.fmu is not None
+        if not len(self._in_vrs):
+            return
+        self._in_buf[: len(self._in_vrs)] = u.tolist()
+        self.fmu.fmi3SetFloat64(self.fmu.component, self._in_c, len(self._in_vrs), self._in_buf, len(self._in_vrs))
+
+    def step(self, t: float, h: float) -> None:
+        assert self.fmu is not None and self.solver is not None
+        self.fmu.setTime(t)
+        self._set_states(self._x)
+        self.solver.reset(t)
+        try:
+            _, _, t_ret = self.solver.step(t, t + h)
+        except RuntimeError as exc:
+            raise SimulationError(self.name, "<states>", t, f"integrator failed: {exc}") from None
+        except Exception as exc:  # FMPy raises FMICallException on an FMU error status
+            raise SimulationError(self.name, "<fmu>", t, f"FMU error: {exc}") from None
+        self.fmu.getContinuousStates(self._x_c, self.nx)
+        self._x[:] = np.frombuffer(self._x_c, dtype=float, count=self.nx)
+        self.t = t + h
+        self.fmu.setTime(self.t)
+        self._count()
+        bad = ~np.isfinite(self._x)
+        if bad.any():
+            k = int(np.argmax(bad))
+            raise SimulationError(self.name, self.state_names[k], t + h, f"state is {self._x[k]} (diverged)")
+
+    def _count(self) -> None:
+        assert self.solver is not None
+        n = ctypes.c_long()
+        _cv.sundials_cvode.CVodeGetNumRhsEvals(self.solver.cvode_mem, ctypes.byref(n))
+        self.stats.rhs_evaluations += int(n.value)
+        _cv.sundials_cvode.CVodeGetNumSteps(self.solver.cvode_mem, ctypes.byref(n))
+        self.stats.integrator_steps += int(n.value)
+        self.stats.steps += 1
+
+    def outputs(self) -> np.ndarray:
+        assert self.fmu is not None
+        n = len(self._out_vrs)
+        self.fmu.fmi3GetFloat64(self.fmu.component, self._out_c, n, self._out_buf, n)
+        return np.frombuffer(self._out_buf, dtype=float, count=n).copy()
+
+    def derivatives(self) -> np.ndarray:
+        """State derivatives at the current states, time and inputs."""
+        assert self.fmu is not None
+        buf = (ctypes.c_double * max(self.nx, 1))()
+        self._set_states(self._x)
+        self.fmu.getContinuousStateDerivatives(buf, self.nx)
+        return np.frombuffer(buf, dtype=float, count=self.nx).copy()
+
+    @property
+    def states(self) -> np.ndarray:
+        return self._x.copy()
+
+    def set_states(self, x: np.ndarray) -> None:
+        self._x[:] = x
+        self._set_states(self._x)
+
+    def save_state(self) -> Any:
+        return (self.t, self._x.copy())
+
+    def restore_state(self, state: Any) -> None:
+        self.t, x = state
+        self._x[:] = x
+        self._set_states(self._x)
+
+    def close(self) -> None:
+        if self.fmu is not None:
+            try:
+                self.fmu.terminate()
+                self.fmu.freeInstance()
+            finally:
+                self.fmu = None
+                self.solver = None
+
+
+class CasadiUnit(Unit):
+    """An algebraic native block ``y = f(u)`` given as a CasADi function."""
+
+    feedthrough = True
+    stateful = False
+
+    def __init__(self, name: str, function: ca.Function, inputs: dict[str, Port], outputs: dict[str, Port]) -> None:
+        super().__init__(name)
+        self.function = function
+        self.inputs = inputs
+        self.outputs_ = outputs
+        self._u = np.zeros(self.n_inputs)
+        self._y = np.zeros(self.n_outputs)
+        self._dirty = True
+
+    def initialize(self, t0: float) -> None:
+        self._dirty = True
+
+    def set_inputs(self, u: np.ndarray) -> None:
+        self._u[:] = u
+        self._dirty = True
+
+    def step(self, t: float, h: float) -> None:
+        self.stats.steps += 1
+
+    def outputs(self) -> np.ndarray:
+        if self._dirty:
+            self._y = np.asarray(self.function(self._u)).reshape(-1)
+            self.stats.rhs_evaluations += 1
+            self._dirty = False
+        return self._y.copy()
+
+    def save_state(self) -> Any:
+        return self._u.copy()
+
+    def restore_state(self, state: Any) -> None:
+        self.set_inputs(state)
+
+
+class ConstantUnit(Unit):
+    """A unit with constant outputs and no inputs."""
+
+    stateful = False
+
+    def __init__(self, name: str, outputs: dict[str, Port], values: np.ndarray) -> None:
+        super().__init__(name)
+        self.outputs_ = outputs
+        self._y = np.asarray(values, dtype=float)
+
+    def initialize(self, t0: float) -> None:
+        pass
+
+    def set_inputs(self, u: np.ndarray) -> None:
+        pass
+
+    def step(self, t: float, h: float) -> None:
+        pass
+
+    def outputs(self) -> np.ndarray:
+        return self._y.copy()
+
+    def save_state(self) -> Any:
+        return None
+
+    def restore_state(self, state: Any) -> None:
+        pass
+
+
+def ports_from(spec: list[tuple[str, int, str]]) -> dict[str, Port]:
+    """Ports from ``(name, size, unit)``; vector ports get ``_x/_y/_z`` scalar names."""
+    out: dict[str, Port] = {}
+    offset = 0
+    for name, size, unit in spec:
+        names = (name,) if size == 1 else tuple(f"{name}_{c}" for c in "xyz"[:size])
+        out[name] = Port(name, unit, names, offset)
+        offset += size
+    return out
+
+
+__all__ = [
+    "CasadiUnit",
+    "ConstantUnit",
+    "FmuModelExchangeUnit",
+    "Port",
+    "Unit",
+    "UnitStats",
+    "group_ports",
+    "ports_from",
+]

@@ -1,0 +1,68 @@
+"""The Python API mirroring the CLI."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import xarray as xr
+
+from . import results, scenario
+from . import scene as scene_mod
+from .errors import CosimError
+from .master import ALGORITHMS
+
+
+def run(
+    scene: str | Path | scene_mod.Scene,
+    overrides: dict[str, Any] | None = None,
+    algorithm: str | None = None,
+    step: float | None = None,
+    stop_time: float | None = None,
+) -> xr.Dataset:
+    """Run a scene and return its dataset.
+
+    ``scene``: a bundled scene name (``"guidance"``), a path to a scene file or
+    a loaded :class:`~cosim.scene.Scene`.  ``overrides``: ``{"parts.coil.voltage":
+    "12 V"}``-style edits applied before validation.  ``algorithm``, ``step`` [s]
+    and ``stop_time`` [s] override the scene's master settings.
+    A failed run (divergence, FMU error) returns the partial dataset with
+    ``attrs["status"] == "failed"`` and the diagnosis in ``attrs["message"]``.
+    """
+    sc = scene if isinstance(scene, scene_mod.Scene) else scene_mod.load(scene, overrides)
+    assembly = scenario.assemble(sc)
+    settings = assembly.settings
+    if algorithm is not None:
+        if algorithm not in ALGORITHMS:
+            raise CosimError(f"unknown algorithm '{algorithm}' (expected {', '.join(ALGORITHMS)})")
+        settings.algorithm = algorithm
+    if step is not None:
+        if not step > 0:
+            raise CosimError(f"macro step must be positive, got {step} s")
+        settings.step = step
+    if stop_time is not None:
+        if not stop_time > 0:
+            raise CosimError(f"stop time must be positive, got {stop_time} s")
+        settings.stop_time = stop_time
+    result = scenario.simulate(assembly, settings)
+    attrs = {
+        "scene_name": sc.name,
+        "scene_source": sc.source,
+        "scene_text": sc.text,
+        "scene_overrides": overrides or {},
+        "algorithm": settings.algorithm,
+        "macro_step": settings.step,
+        "stop_time": settings.stop_time,
+        "rtol": float(sc.master["rtol"]),
+        "integrator": "CVODE BDF (SUNDIALS in FMPy), dense Newton, reinitialised every macro step",
+        "versions": scenario.versions(),
+        "fmu_sha256": {name: f.sha256 for name, f in assembly.fmus.items()},
+        "fmu_files": {name: f.path.name for name, f in assembly.fmus.items()},
+        "parameter_sets": {n: p.name for n, p in assembly.parameter_sets.items()},
+        "parameter_sources": {n: p.sources for n, p in assembly.parameter_sets.items()},
+        "parameter_values": {n: p.values for n, p in assembly.parameter_sets.items()},
+        "initial_poses": assembly.initial,
+        "omitted_parts": assembly.omitted_parts,
+        "claim": sc.scene["claim"],
+    }
+    return results.to_dataset(result, attrs, sc.report)

@@ -1,0 +1,233 @@
+"""Scenes: TOML data files validated against a declared schema on load.
+
+A scene names the parts it needs (``[parts.NAME]`` with a ``type``), the
+connections between their ports (``[[connections]]``), the master settings
+and what to report.  Quantities are ``{ value = ..., unit = "..." }`` tables
+converted to SI on load; unknown keys, wrong types, unit mismatches, missing
+parts and non-physical values are one-line :class:`~cosim.errors.InputError` s.
+See ``docs/scenes.md`` for the full schema.
+"""
+
+from __future__ import annotations
+
+import copy
+import re
+import tomllib
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from cosim_models import SCENES_DIR, STANDARD_GRAVITY
+
+from .errors import InputError
+from .master import ALGORITHMS
+from .schema import Field, validate
+
+F = Field
+
+SCENE = {
+    "name": F("str"),
+    "description": F("str"),
+    "claim": F("str", required=False, default=""),
+    "stop_time": F("quantity", "s", "positive"),
+    "gravity": F("vector", "m/s2", required=False, default=[0.0, 0.0, -STANDARD_GRAVITY]),
+}
+MASTER = {
+    "algorithm": F("str", choices=ALGORITHMS, required=False, default="gauss-seidel"),
+    "step": F("quantity", "s", "positive"),
+    "order": F("list", required=False, default=[]),
+    "rtol": F("float", check="positive", required=False, default=1e-6),
+}
+_COMMON = {"type": F("str"), "parameters": F("str"), "params": F("table", required=False, default={})}
+PARTS: dict[str, dict[str, Field]] = {
+    "finger": {
+        **_COMMON,
+        "pressure": F("quantity", "Pa", "nonnegative"),
+        "base": F("vector", "m", required=False, default=[0.0, 0.0, 0.0]),
+        "base_yaw": F("quantity", "rad", required=False, default=0.0),
+        "axis_local": F("vector", "1", required=False, default=[0.0, 0.0, -1.0]),
+        "initial": F("str", choices=("equilibrium", "straight"), required=False, default="equilibrium"),
+    },
+    "coil": {
+        **_COMMON,
+        "voltage": F("quantity", "V"),
+        "mount": F("str", required=False, default=""),
+        "thermal": F("bool", required=False, default=True),
+    },
+    "permanent_magnet": {
+        **_COMMON,
+        "position": F("vector", "m", required=False),
+        "offset_from": F("str", required=False, default=""),
+        "offset": F("vector", "m", required=False),
+        "axis": F("vector", "1", required=False),
+    },
+    "magnetics": {
+        "type": F("str"),
+        "law": F("str", choices=("dipole",), required=False, default="dipole"),
+        "elements": F("list"),
+        "contact_stiffness": F("quantity", "N/m", "positive"),
+        "contact_damping": F("quantity", "N.s/m", "nonnegative"),
+    },
+}
+REPORT = {
+    "contact_pair": F("list"),
+    "tip": F("str"),
+    "force": F("str"),
+    "coil": F("str"),
+}
+TOP = {
+    "scene": F("table"),
+    "master": F("table"),
+    "parts": F("table"),
+    "connections": F("table"),
+    "report": F("table", required=False, default=None),
+}
+
+
+@dataclass
+class Scene:
+    """A validated scene: SI values, the source text and where it came from."""
+
+    source: str
+    text: str
+    raw: dict[str, Any]
+    scene: dict[str, Any]
+    master: dict[str, Any]
+    parts: dict[str, dict[str, Any]]
+    connections: list[tuple[str, str, str, str]]
+    report: dict[str, Any] | None
+
+    @property
+    def name(self) -> str:
+        return str(self.scene["name"])
+
+
+def resolve(name_or_path: str | Path) -> Path:
+    path = Path(name_or_path)
+    if path.suffix == ".toml":
+        if not path.exists():
+            raise InputError(str(path), "<file>", "scene file not found")
+        return path
+    bundled = SCENES_DIR / f"{name_or_path}.toml"
+    if bundled.exists():
+        return bundled
+    known = ", ".join(sorted(p.stem for p in SCENES_DIR.glob("*.toml")))
+    raise InputError(str(name_or_path), "<scene>", f"unknown scene (bundled: {known}, or a path to a .toml file)")
+
+
+def _endpoint(source: str, key: str, text: Any, parts: dict[str, Any]) -> tuple[str, str]:
+    if not isinstance(text, str) or not re.fullmatch(r"[A-Za-z_]\w*\.\w+", text):
+        raise InputError(source, key, f"expected 'part.port', got {text!r}")
+    part, port = text.split(".", 1)
+    if part not in parts:
+        raise InputError(source, key, f"unknown part '{part}' (parts: {', '.join(parts)})")
+    return part, port
+
+
+def parse_value(text: str) -> Any:
+    """A ``--set`` value: ``12``, ``12 V``, ``[25, 10, 4] mm``, ``true``, ``dipole``."""
+    text = text.strip()
+    m = re.fullmatch(r"(\[[^\]]*\]|[-+0-9.eE]+)\s*([^\s\[\]]*)", text)
+    if m and m.group(1):
+        try:
+            value = tomllib.loads(f"v = {m.group(1)}")["v"]
+        except tomllib.TOMLDecodeError:
+            return text
+        return (value, m.group(2) or None)
+    if text in ("true", "false"):
+        return text == "true"
+    return text
+
+
+def apply_overrides(data: dict[str, Any], overrides: dict[str, Any], source: str) -> dict[str, Any]:
+    """Apply ``key.path=value`` overrides; a quantity keeps its unit if none is given."""
+    data = copy.deepcopy(data)
+    for key, value in overrides.items():
+        path = key.split(".")
+        node: Any = data
+        for part in path[:-1]:
+            if not isinstance(node, dict):
+                raise InputError(source, key, "not a table along this path")
+            node = node.setdefault(part, {})
+        leaf = path[-1]
+        if not isinstance(node, dict):
+            raise InputError(source, key, "not a table along this path")
+        if isinstance(value, str):
+            value = parse_value(value)
+        if isinstance(value, tuple):
+            number, unit = value
+            old = node.get(leaf)
+            if unit is None:
+                if isinstance(old, dict) and "unit" in old:
+                    unit = old["unit"]
+                else:
+                    node[leaf] = number
+                    continue
+            node[leaf] = {"value": number, "unit": unit}
+        else:
+            node[leaf] = value
+    return data
+
+
+def load(name_or_path: str | Path, overrides: dict[str, Any] | None = None) -> Scene:
+    """Load, override and validate a scene (bundled name or path)."""
+    path = resolve(name_or_path)
+    text = path.read_text()
+    source = str(path)
+    try:
+        raw = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise InputError(source, "<file>", f"invalid TOML ({exc})") from None
+    if overrides:
+        raw = apply_overrides(raw, overrides, source)
+    return from_dict(raw, source, text)
+
+
+def from_dict(raw: dict[str, Any], source: str, text: str = "") -> Scene:
+    top = validate(source, "", raw, TOP)
+    scene = validate(source, "scene", top["scene"], SCENE)
+    master = validate(source, "master", top["master"], MASTER)
+    parts_raw = top["parts"]
+    if not isinstance(parts_raw, dict) or not parts_raw:
+        raise InputError(source, "parts", "expected at least one [parts.NAME] table")
+    parts: dict[str, dict[str, Any]] = {}
+    for name, table in parts_raw.items():
+        key = f"parts.{name}"
+        if not isinstance(table, dict):
+            raise InputError(source, key, "expected a table")
+        kind = table.get("type")
+        if kind not in PARTS:
+            raise InputError(source, f"{key}.type", f"unknown part type {kind!r} (known: {', '.join(PARTS)})")
+        parts[name] = validate(source, key, table, PARTS[kind])
+    conns_raw = top["connections"]
+    if not isinstance(conns_raw, list):
+        raise InputError(source, "connections", "expected [[connections]] tables")
+    connections = []
+    for k, c in enumerate(conns_raw):
+        key = f"connections[{k}]"
+        c = validate(source, key, c, {"from": F("str"), "to": F("str")})
+        a = _endpoint(source, f"{key}.from", c["from"], parts)
+        b = _endpoint(source, f"{key}.to", c["to"], parts)
+        connections.append((a[0], a[1], b[0], b[1]))
+    for name, part in parts.items():
+        for ref_key in ("mount", "offset_from"):
+            ref = part.get(ref_key)
+            if ref and ref not in parts:
+                raise InputError(source, f"parts.{name}.{ref_key}", f"unknown part '{ref}' (parts: {', '.join(parts)})")
+        if part["type"] == "magnetics":
+            for e in part["elements"]:
+                if e not in parts or parts[e]["type"] not in ("coil", "permanent_magnet"):
+                    raise InputError(source, f"parts.{name}.elements", f"'{e}' is not a coil or permanent_magnet part")
+    for name in master["order"]:
+        if name not in parts:
+            raise InputError(source, "master.order", f"unknown part '{name}'")
+    report = None
+    if top["report"] is not None:
+        report = validate(source, "report", top["report"], REPORT)
+        for key in ("tip", "force"):
+            _endpoint(source, f"report.{key}", report[key], parts)
+        if report["coil"] not in parts:
+            raise InputError(source, "report.coil", f"unknown part '{report['coil']}'")
+        if len(report["contact_pair"]) != 2 or any(p not in parts for p in report["contact_pair"]):
+            raise InputError(source, "report.contact_pair", "expected two part names")
+    return Scene(source, text, raw, scene, master, parts, connections, report)

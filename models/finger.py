@@ -1,0 +1,182 @@
+"""Lumped-parameter pneumatic soft finger (DESIGN §3.4, paper §III-A).
+
+A chain of ``n`` rigid segments of length ``l`` [m] joined by elastic joints,
+in the spirit of Pozzi et al. (ICRA 2018) for the RBO Hand 2 / PneuFlex
+actuator.  Joint ``j`` carries a flexion angle θ_j (rotation about the local
+y axis, curling the finger towards local -z, the palmar side) and a lateral
+(abduction) angle ψ_j (about the local z axis), each with stiffness and
+damping.  Frames: the base sits at ``base`` [m] with yaw ``base_yaw`` [rad]
+about world z; the straight finger points along the base's x axis.
+
+Dynamics, with generalised coordinates ``q = (θ_1..θ_n, ψ_1..ψ_n)`` [rad]::
+
+    M(q) q'' = Σ_k m_k J_kᵀ (g - J'_k q') - K (q - q_rest(p)) - D q' + J_nᵀ F + J_ωᵀ τ
+
+* point masses ``m_k`` at nodes 1..n (segment masses, plus the mounted
+  element's mass ``tip_mass`` at node n); ``M = Σ m_k J_kᵀ J_k``;
+* pressure ``p`` [Pa] moves the flexion rest angles: ``θ_rest = c_p · p``
+  (so the pressure torque is ``K θ_free(p)``), the lateral rest angles are 0;
+* ``F`` [N] and ``τ`` [N·m] act at node n (the magnet node), ``J_n`` is the
+  node's translational Jacobian and ``J_ω`` the tip frame's angular one.
+
+The magnet axis is the tip frame's ``axis_local`` (default local -z: the pad
+normal), output in world coordinates.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import casadi as ca
+
+from .block import Block, Var
+
+PARAMS = (
+    Var("segment_length", "m", "length of one segment"),
+    Var("segment_mass", "kg", "mass lumped at each node"),
+    Var("tip_mass", "kg", "mass of the element mounted at the tip node"),
+    Var("k_flex", "N.m/rad", "flexion stiffness per joint"),
+    Var("k_lat", "N.m/rad", "lateral stiffness per joint"),
+    Var("d_flex", "N.m.s/rad", "flexion damping per joint"),
+    Var("d_lat", "N.m.s/rad", "lateral damping per joint"),
+    Var("bend_per_pressure", "rad/Pa", "flexion rest angle per joint per unit pressure"),
+    Var("base_x", "m", "base position x"),
+    Var("base_y", "m", "base position y"),
+    Var("base_z", "m", "base position z"),
+    Var("base_yaw", "rad", "base rotation about world z"),
+    Var("gravity_x", "m/s2", "gravitational acceleration x"),
+    Var("gravity_y", "m/s2", "gravitational acceleration y"),
+    Var("gravity_z", "m/s2", "gravitational acceleration z"),
+    Var("axis_local_x", "1", "magnet axis in the tip frame, x"),
+    Var("axis_local_y", "1", "magnet axis in the tip frame, y"),
+    Var("axis_local_z", "1", "magnet axis in the tip frame, z"),
+)
+
+XYZ = ("x", "y", "z")
+
+
+def _rot_y(a: Any) -> Any:
+    c, s = ca.cos(a), ca.sin(a)
+    return ca.vertcat(ca.horzcat(c, 0, s), ca.horzcat(0, 1, 0), ca.horzcat(-s, 0, c))
+
+
+def _rot_z(a: Any) -> Any:
+    c, s = ca.cos(a), ca.sin(a)
+    return ca.vertcat(ca.horzcat(c, -s, 0), ca.horzcat(s, c, 0), ca.horzcat(0, 0, 1))
+
+
+def kinematics(q: Any, p: dict[str, Any], n: int) -> tuple[list[Any], Any, Any]:
+    """Node positions [m] (n+1 3-vectors, node 0 = base), tip rotation matrix,
+    and the 3 × 2n angular Jacobian of the tip frame (columns in ``q`` order)."""
+    R = _rot_z(p["base_yaw"])
+    pos = ca.vertcat(p["base_x"], p["base_y"], p["base_z"])
+    nodes = [pos]
+    ax_flex, ax_lat = [], []
+    seg = ca.vertcat(p["segment_length"], 0, 0)
+    for j in range(n):
+        ax_lat.append(R[:, 2])
+        R = R @ _rot_z(q[n + j])
+        ax_flex.append(R[:, 1])
+        R = R @ _rot_y(q[j])
+        pos = pos + R @ seg
+        nodes.append(pos)
+    J_omega = ca.horzcat(*ax_flex, *ax_lat)
+    return nodes, R, J_omega
+
+
+def _dynamics(n: int) -> ca.Function:
+    """SX function (q, qd, u, p) -> (M, b, outputs) of the chain."""
+    q = ca.SX.sym("q", 2 * n)
+    qd = ca.SX.sym("qd", 2 * n)
+    u = ca.SX.sym("u", 7)
+    ps = ca.SX.sym("p", len(PARAMS))
+    p = {var.name: ps[k] for k, var in enumerate(PARAMS)}
+    pressure, force, torque = u[0], u[1:4], u[4:7]
+    g = ca.vertcat(p["gravity_x"], p["gravity_y"], p["gravity_z"])
+    nodes, R_tip, J_omega = kinematics(q, p, n)
+    M = ca.SX.zeros(2 * n, 2 * n)
+    b = ca.SX.zeros(2 * n)
+    potential = 0
+    for k in range(1, n + 1):
+        mk = p["segment_mass"] + (p["tip_mass"] if k == n else 0)
+        J = ca.jacobian(nodes[k], q)
+        M += mk * (J.T @ J)
+        b += mk * (J.T @ (g - ca.jtimes(J @ qd, q, qd)))
+        potential -= mk * ca.dot(g, nodes[k])
+    J_tip = ca.jacobian(nodes[n], q)
+    stiff = ca.vertcat(p["k_flex"] * ca.DM.ones(n), p["k_lat"] * ca.DM.ones(n))
+    damp = ca.vertcat(p["d_flex"] * ca.DM.ones(n), p["d_lat"] * ca.DM.ones(n))
+    q_rest = ca.vertcat(p["bend_per_pressure"] * pressure * ca.DM.ones(n), ca.DM.zeros(n))
+    b += -stiff * (q - q_rest) - damp * qd + J_tip.T @ force + J_omega.T @ torque
+    potential += 0.5 * ca.sum1(stiff * (q - q_rest) ** 2)
+    kinetic = 0.5 * ca.dot(qd, M @ qd)
+    axis = R_tip @ ca.vertcat(p["axis_local_x"], p["axis_local_y"], p["axis_local_z"])
+    y = [nodes[n], axis, J_tip @ qd]
+    y += [nodes[k] for k in range(1, n)]
+    y.append(kinetic + potential)
+    return ca.Function("finger_dynamics", [q, qd, u, ps], [M, b, ca.vertcat(*y)])
+
+
+def outputs(n: int) -> tuple[Var, ...]:
+    out = [Var(f"tip_position_{c}", "m", f"magnet node position {c}") for c in XYZ]
+    out += [Var(f"tip_axis_{c}", "1", f"magnet axis (unit vector) {c}") for c in XYZ]
+    out += [Var(f"tip_velocity_{c}", "m/s", f"magnet node velocity {c}") for c in XYZ]
+    for k in range(1, n):
+        out += [Var(f"node{k}_position_{c}", "m", f"node {k} position {c}") for c in XYZ]
+    out.append(Var("mechanical_energy", "J", "kinetic + elastic + gravitational energy"))
+    return tuple(out)
+
+
+def states(n: int) -> tuple[Var, ...]:
+    s = [Var(f"flex_{j + 1}", "rad", f"flexion angle of joint {j + 1}") for j in range(n)]
+    s += [Var(f"lat_{j + 1}", "rad", f"lateral angle of joint {j + 1}") for j in range(n)]
+    s += [Var(f"flex_rate_{j + 1}", "rad/s", f"flexion rate of joint {j + 1}") for j in range(n)]
+    s += [Var(f"lat_rate_{j + 1}", "rad/s", f"lateral rate of joint {j + 1}") for j in range(n)]
+    return tuple(s)
+
+
+INPUTS = (
+    Var("pressure", "Pa", "actuation pressure"),
+    Var("force_x", "N", "external force at the magnet node x"),
+    Var("force_y", "N", "external force at the magnet node y"),
+    Var("force_z", "N", "external force at the magnet node z"),
+    Var("torque_x", "N.m", "external torque on the tip frame x"),
+    Var("torque_y", "N.m", "external torque on the tip frame y"),
+    Var("torque_z", "N.m", "external torque on the tip frame z"),
+)
+
+
+def block(values: dict[str, float], segments: int) -> Block:
+    """The finger :class:`Block` with ``segments`` joints and parameter ``values`` (SI)."""
+    n = int(segments)
+    dyn = _dynamics(n)
+    x = ca.MX.sym("x", 4 * n)
+    u = ca.MX.sym("u", 7)
+    ps = ca.MX.sym("p", len(PARAMS))
+    q, qd = x[: 2 * n], x[2 * n :]
+    M, b, y = dyn(q, qd, u, ps)
+    qdd = ca.solve(M, b, "ldl")
+    f = ca.Function(
+        f"finger{n}", [x, u, ps], [ca.vertcat(qd, qdd), y], ["x", "u", "p"], ["xdot", "y"]
+    )
+    return Block(
+        name=f"finger{n}",
+        states=states(n),
+        inputs=INPUTS,
+        params=PARAMS,
+        outputs=outputs(n),
+        function=f,
+        x0=tuple([0.0] * (4 * n)),
+        p0=tuple(float(values[var.name]) for var in PARAMS),
+        options={"segments": n},
+    )
+
+
+def static_function(n: int) -> ca.Function:
+    """(q, u, p) -> generalised static residual b(q, q'=0) [N·m] of the chain."""
+    dyn = _dynamics(n)
+    q = ca.SX.sym("q", 2 * n)
+    u = ca.SX.sym("u", 7)
+    ps = ca.SX.sym("p", len(PARAMS))
+    _, b, _ = dyn(q, ca.SX.zeros(2 * n), u, ps)
+    return ca.Function("finger_static", [q, u, ps], [b])
