@@ -13,8 +13,9 @@ SI unit) and implements::
 Implementations:
 
 * :class:`FmuModelExchangeUnit`: an FMI 3.0 model-exchange FMU loaded with
-  FMPy, integrated by SUNDIALS CVODE (BDF, Newton with a dense Jacobian, the
-  build shipped inside FMPy).  The master owns the continuous states
+  FMPy and integrated over each macro step by an implicit, stiff-capable
+  method: SUNDIALS CVODE BDF (the build shipped inside FMPy, the default) or
+  Radau IIA of order 5 (scipy).  The master owns the continuous states
   (CasADi's FMUs do not implement ``fmi3GetFMUState``), so save/restore is
   a copy of the state vector and rollback is exact.
 * :class:`CasadiUnit`: a native block given as a CasADi function (the
@@ -39,8 +40,12 @@ from fmpy import extract, read_model_description
 from fmpy.fmi3 import FMU3Model
 from fmpy.sundials import CVodeSolver
 from fmpy.sundials import cvode as _cv
+from scipy.integrate import solve_ivp
 
 from .errors import SimulationError
+
+INTEGRATORS = ("cvode", "radau")
+"""Integrators for model-exchange FMUs (the README gives the measurement behind the default, CVODE)."""
 
 _SUFFIX = re.compile(r"^(.*)_([xyz])$")
 
@@ -155,7 +160,11 @@ class FmuModelExchangeUnit(Unit):
         initial_states: np.ndarray | None = None,
         rtol: float = 1e-6,
         max_steps: int = 20000,
+        integrator: str = "cvode",
     ) -> None:
+        if integrator not in INTEGRATORS:
+            raise ValueError(f"unknown integrator '{integrator}' (expected {', '.join(INTEGRATORS)})")
+        self.integrator = integrator
         super().__init__(name)
         self.fmu_path = Path(fmu_path)
         self.md = read_model_description(str(fmu_path))
@@ -183,6 +192,7 @@ class FmuModelExchangeUnit(Unit):
         self._out_buf = (ctypes.c_double * max(len(self._out_vrs), 1))()
         self._x = np.zeros(self.nx)
         self._x_c = (ctypes.c_double * max(self.nx, 1))()
+        self._dx_c = (ctypes.c_double * max(self.nx, 1))()
         self.x0 = None if initial_states is None else np.asarray(initial_states, dtype=float)
         self.rtol = rtol
         self.max_steps = max_steps
@@ -210,10 +220,12 @@ class FmuModelExchangeUnit(Unit):
         self.t = t0
         if self.x0 is not None:
             if self.x0.shape != (self.nx,):
-                raise ValueError(f"unit '{self.name}': {self.nx} initial states expected, got {self.x0.shape}")
+                raise ValueError(
+                    f"unit '{self.name}': {self.nx} initial states expected, got {self.x0.shape}"
+                )
             self._set_states(self.x0)
         fmu.getContinuousStates(self._x_c, self.nx)
-        self._x[:] = np.frombuffer(self._x_c, dtype=float, count=self.nx)
+        self._x[:] = np.array(self._x_c[: self.nx])
 
         class _NoInput:
             def apply(self, t: float) -> None:
@@ -244,10 +256,41 @@ class FmuModelExchangeUnit(Unit):
         if not len(self._in_vrs):
             return
         self._in_buf[: len(self._in_vrs)] = u.tolist()
-        self.fmu.fmi3SetFloat64(self.fmu.component, self._in_c, len(self._in_vrs), self._in_buf, len(self._in_vrs))
+        self.fmu.fmi3SetFloat64(
+            self.fmu.component, self._in_c, len(self._in_vrs), self._in_buf, len(self._in_vrs)
+        )
+
+    def _rhs(self, t: float, x: np.ndarray) -> np.ndarray:
+        assert self.fmu is not None
+        self._x_c[: self.nx] = x.tolist()
+        self.fmu.setContinuousStates(self._x_c, self.nx)
+        self.fmu.getContinuousStateDerivatives(self._dx_c, self.nx)
+        return np.array(self._dx_c[: self.nx])
+
+    def _step_radau(self, t: float, h: float) -> None:
+        assert self.fmu is not None
+        self.fmu.setTime(t)  # inputs are held over the step: the model is autonomous in between
+        try:
+            sol = solve_ivp(self._rhs, (t, t + h), self._x, method="Radau", rtol=self.rtol, atol=self.rtol)
+        except Exception as exc:  # FMPy raises FMICallException on an FMU error status
+            raise SimulationError(self.name, "<fmu>", t, f"FMU error: {exc}") from None
+        if sol.status < 0:
+            raise SimulationError(self.name, "<states>", t, f"integrator failed: {sol.message}")
+        self._x[:] = sol.y[:, -1]
+        self.stats.rhs_evaluations += int(sol.nfev)
+        self.stats.integrator_steps += len(sol.t) - 1
+        self.stats.steps += 1
 
     def step(self, t: float, h: float) -> None:
-        assert self.fmu is not None and self.solver is not None
+        assert self.fmu is not None
+        if self.integrator == "radau":
+            self._step_radau(t, h)
+            self._set_states(self._x)
+            self.t = t + h
+            self.fmu.setTime(self.t)
+            self._check_states(t + h)
+            return
+        assert self.solver is not None
         self.fmu.setTime(t)
         self._set_states(self._x)
         self.solver.reset(t)
@@ -258,14 +301,17 @@ class FmuModelExchangeUnit(Unit):
         except Exception as exc:  # FMPy raises FMICallException on an FMU error status
             raise SimulationError(self.name, "<fmu>", t, f"FMU error: {exc}") from None
         self.fmu.getContinuousStates(self._x_c, self.nx)
-        self._x[:] = np.frombuffer(self._x_c, dtype=float, count=self.nx)
+        self._x[:] = np.array(self._x_c[: self.nx])
         self.t = t + h
         self.fmu.setTime(self.t)
         self._count()
+        self._check_states(t + h)
+
+    def _check_states(self, t: float) -> None:
         bad = ~np.isfinite(self._x)
         if bad.any():
             k = int(np.argmax(bad))
-            raise SimulationError(self.name, self.state_names[k], t + h, f"state is {self._x[k]} (diverged)")
+            raise SimulationError(self.name, self.state_names[k], t, f"state is {self._x[k]} (diverged)")
 
     def _count(self) -> None:
         assert self.solver is not None
@@ -280,7 +326,7 @@ class FmuModelExchangeUnit(Unit):
         assert self.fmu is not None
         n = len(self._out_vrs)
         self.fmu.fmi3GetFloat64(self.fmu.component, self._out_c, n, self._out_buf, n)
-        return np.frombuffer(self._out_buf, dtype=float, count=n).copy()
+        return np.array(self._out_buf[:n])
 
     def derivatives(self) -> np.ndarray:
         """State derivatives at the current states, time and inputs."""
@@ -288,7 +334,7 @@ class FmuModelExchangeUnit(Unit):
         buf = (ctypes.c_double * max(self.nx, 1))()
         self._set_states(self._x)
         self.fmu.getContinuousStateDerivatives(buf, self.nx)
-        return np.frombuffer(buf, dtype=float, count=self.nx).copy()
+        return np.array(buf[: self.nx])
 
     @property
     def states(self) -> np.ndarray:
@@ -322,7 +368,9 @@ class CasadiUnit(Unit):
     feedthrough = True
     stateful = False
 
-    def __init__(self, name: str, function: ca.Function, inputs: dict[str, Port], outputs: dict[str, Port]) -> None:
+    def __init__(
+        self, name: str, function: ca.Function, inputs: dict[str, Port], outputs: dict[str, Port]
+    ) -> None:
         super().__init__(name)
         self.function = function
         self.inputs = inputs

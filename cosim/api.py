@@ -54,7 +54,7 @@ def run(
         "macro_step": settings.step,
         "stop_time": settings.stop_time,
         "rtol": float(sc.master["rtol"]),
-        "integrator": "CVODE BDF (SUNDIALS in FMPy), dense Newton, reinitialised every macro step",
+        "integrator": str(sc.master["integrator"]),
         "versions": scenario.versions(),
         "fmu_sha256": {name: f.sha256 for name, f in assembly.fmus.items()},
         "fmu_files": {name: f.path.name for name, f in assembly.fmus.items()},

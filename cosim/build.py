@@ -23,21 +23,21 @@ import os
 import shutil
 import tempfile
 import xml.etree.ElementTree as ET
+from collections.abc import Iterator
 from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Iterator
 
 import casadi as ca
 import fmpy
 import fmpy.validation
-
 from cosim_models import MODELS_DIR
 from cosim_models.block import Block, build_dae
 
 from . import quantities
 from .errors import BuildError
 
+CASADI_VERSION = str(getattr(ca, "__version__", "unknown"))
 _DIM_ATTRS = ("m", "kg", "s", "A", "K", "rad")
 
 
@@ -68,7 +68,7 @@ def content_hash(block: Block) -> str:
                 "p0": block.p0,
                 "x0": block.x0,
                 "options": {k: str(v) for k, v in block.options.items()},
-                "casadi": ca.__version__,
+                "casadi": CASADI_VERSION,
             },
             sort_keys=True,
         ).encode()
@@ -115,11 +115,10 @@ def _patch_model_description(path: Path) -> None:
     tree = ET.parse(path)
     root = tree.getroot()
     root.set("variableNamingConvention", "flat")
-    units = sorted({el.get("unit") for el in root.iter() if el.get("unit")} - {None})
+    units = sorted({str(el.get("unit")) for el in root.iter() if el.get("unit")})
     if units and root.find("UnitDefinitions") is None:
         defs = ET.Element("UnitDefinitions")
         for name in units:
-            assert name is not None
             parsed = quantities.parse(name)
             unit = ET.SubElement(defs, "Unit", {"name": name})
             attrs = {a: str(e) for a, e in zip(_DIM_ATTRS, parsed.dims, strict=True) if e}
@@ -162,7 +161,7 @@ def build(block: Block, force: bool = False) -> BuiltFMU:
         "name": block.name,
         "content_hash": digest,
         "sha256": file_sha256(target),
-        "casadi": ca.__version__,
+        "casadi": CASADI_VERSION,
         "options": {k: str(v) for k, v in block.options.items()},
     }
     target.with_suffix(".json").write_text(json.dumps(meta, indent=2))

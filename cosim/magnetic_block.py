@@ -17,7 +17,6 @@ from dataclasses import dataclass
 from itertools import combinations
 
 import casadi as ca
-
 from cosim_models import vec as v
 from cosim_models.contact import contact_force
 from cosim_models.magnetics import dipole_field, dipole_force
@@ -40,16 +39,25 @@ def build_function(
 ) -> tuple[ca.Function, list[tuple[str, int, str]], list[tuple[str, int, str]]]:
     """The CasADi function of the block and its input/output port specs."""
     in_spec: list[tuple[str, int, str]] = []
-    syms = {}
+    syms: dict[str, tuple[ca.SX, ca.SX, ca.SX, ca.SX]] = {}
     for e in elements:
-        p, a, vel, m = ca.SX.sym(f"{e.name}_p", 3), ca.SX.sym(f"{e.name}_a", 3), ca.SX.sym(f"{e.name}_v", 3), ca.SX.sym(f"{e.name}_m")
-        syms[e.name] = (p, a, vel, m)
-        in_spec += [(f"{e.name}_position", 3, "m"), (f"{e.name}_axis", 3, "1"), (f"{e.name}_velocity", 3, "m/s"), (f"{e.name}_moment", 1, "A.m2")]
+        syms[e.name] = (
+            ca.SX.sym(f"{e.name}_p", 3),
+            ca.SX.sym(f"{e.name}_a", 3),
+            ca.SX.sym(f"{e.name}_v", 3),
+            ca.SX.sym(f"{e.name}_m"),
+        )
+        in_spec += [
+            (f"{e.name}_position", 3, "m"),
+            (f"{e.name}_axis", 3, "1"),
+            (f"{e.name}_velocity", 3, "m/s"),
+            (f"{e.name}_moment", 1, "A.m2"),
+        ]
     moment = {e.name: syms[e.name][3] * syms[e.name][1] for e in elements}
     fmag = {e.name: ca.SX.zeros(3) for e in elements}
     fcon = {e.name: ca.SX.zeros(3) for e in elements}
     field = {e.name: ca.SX.zeros(3) for e in elements}
-    pair_out = []
+    pair_out: list[ca.SX] = []
     for a, b in pair_names(elements):
         pa, pb = syms[a.name][0], syms[b.name][0]
         r = pb - pa
@@ -64,7 +72,8 @@ def build_function(
         fcon[a.name] -= fc
         rn = ca.norm_2(r)
         pair_out += [rn, rn - dist]
-    outs, out_spec = [], []
+    outs: list[ca.SX] = []
+    out_spec: list[tuple[str, int, str]] = []
     for e in elements:
         torque = v.cross(moment[e.name], field[e.name])
         outs += [fmag[e.name] + fcon[e.name], fmag[e.name], fcon[e.name], torque]

@@ -125,7 +125,9 @@ class Master:
         h = s.step
         n_steps = int(round((s.stop_time - s.start_time) / h))
         if n_steps < 1:
-            raise CosimError(f"stop time {s.stop_time} s is not after start time {s.start_time} s by a macro step {h} s")
+            raise CosimError(
+                f"stop time {s.stop_time} s is not after start time {s.start_time} s by a macro step {h} s"
+            )
         wall0 = _time.perf_counter()
         for unit in self.units.values():
             unit.initialize(s.start_time)
@@ -172,10 +174,7 @@ class Master:
                     records_t.append(t_next)
                     records.append(np.concatenate([self._y[n] for n in self.units]))
         except SimulationError as exc:
-            status, message = "failed", str(exc)
-            if done < n_steps:  # keep the outputs at the failure time too
-                records_t.append(s.start_time + (done + 1) * h)
-                records.append(np.concatenate([self._y[n] for n in self.units]))
+            status, message = "failed", str(exc)  # the samples up to the last good step are kept
         wall = _time.perf_counter() - wall0
         data = np.array(records)
         outputs: dict[str, np.ndarray] = {}

@@ -68,6 +68,7 @@ class ParameterSet:
     """SI values of a parameter file, with units, sources and the file's text."""
 
     name: str
+    kind: str
     path: Path
     values: dict[str, float]
     units: dict[str, str]
@@ -88,7 +89,9 @@ def resolve(name_or_path: str, source: str, key: str) -> Path:
     if bundled.exists():
         return bundled
     known = ", ".join(sorted(p.stem for p in PARAMETERS_DIR.glob("*.toml")))
-    raise InputError(source, key, f"unknown parameter set '{name_or_path}' (bundled: {known}, or a path to a .toml file)")
+    raise InputError(
+        source, key, f"unknown parameter set '{name_or_path}' (bundled: {known}, or a path to a .toml file)"
+    )
 
 
 def load(
@@ -121,7 +124,9 @@ def load(
     schema = SCHEMAS[kind]
     unknown = sorted(set(values) - set(schema))
     if unknown:
-        raise InputError(where, f"values.{unknown[0]}", f"unknown parameter for a {kind} (allowed: {', '.join(schema)})")
+        raise InputError(
+            where, f"values.{unknown[0]}", f"unknown parameter for a {kind} (allowed: {', '.join(schema)})"
+        )
     out: dict[str, float] = {}
     units: dict[str, str] = {}
     sources: dict[str, str] = {}
@@ -131,7 +136,11 @@ def load(
             raise InputError(where, key_, f"missing parameter ({fld.unit})")
         raw = values[name]
         if not isinstance(raw, dict) or not isinstance(raw.get("source"), str) or not raw["source"].strip():
-            raise InputError(where, key_, "every value needs a source (a reference, 'estimate: ...' or 'calibrated to ...')")
+            raise InputError(
+                where,
+                key_,
+                "every value needs a source (a reference, 'estimate: ...' or 'calibrated to ...')",
+            )
         out[name] = quantity(where, key_, fld, raw)
         units[name] = fld.unit
         sources[name] = raw["source"]
@@ -142,4 +151,4 @@ def load(
             raise InputError(source, key_, f"unknown parameter for a {kind} (allowed: {', '.join(schema)})")
         out[name] = applied[name] = quantity(source, key_, schema[name], raw)
         sources[name] = f"scene override (was: {sources[name]})"
-    return ParameterSet(path.stem, path, out, units, sources, text, applied)
+    return ParameterSet(path.stem, kind, path, out, units, sources, text, applied)

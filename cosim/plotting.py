@@ -18,7 +18,9 @@ def plot_run(ds: xr.Dataset, path: str | Path) -> Path:
     fig, axes = plt.subplots(2, 2, figsize=(10, 7.5))
     t = ds["time"].values
     tip = ds["tip_position"].values * 1e3
-    targets = [v for v in ds.data_vars if v.endswith("__position") and ds[v].dims == ("time", "xyz")]
+    targets = [
+        str(v) for v in ds.data_vars if str(v).endswith("__position") and ds[v].dims == ("time", "xyz")
+    ]
     ax = axes[0, 0]
     ax.plot(tip[:, 0], tip[:, 1], label="fingertip element")
     ax.plot(tip[0, 0], tip[0, 1], "o", color="C0", label="start")

@@ -59,7 +59,7 @@ class Unit:
     factor: float
     dims: tuple[int, ...]
 
-    def same_dimension(self, other: "Unit") -> bool:
+    def same_dimension(self, other: Unit) -> bool:
         return self.dims == other.dims
 
 

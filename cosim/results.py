@@ -79,10 +79,18 @@ def to_dataset(result: Result, attrs: dict[str, Any], report: dict[str, Any] | N
             data_vars[name] = _var(result.outputs[key], result.units[key], LONG_NAMES[name])
         T = result.outputs[f"{coil}.temperature"][:, 0]
         margin = result.outputs[f"{coil}.temperature_margin"][:, 0]
-        scalars["contact_time"] = (contact_time(result.time, gap), "s", "first time the gap reaches zero (NaN: no contact)")
+        scalars["contact_time"] = (
+            contact_time(result.time, gap),
+            "s",
+            "first time the gap reaches zero (NaN: no contact)",
+        )
         scalars["final_gap"] = (float(gap[-1]), "m", "gap at the end of the run")
         scalars["peak_coil_temperature"] = (float(T.max()), "K", "highest winding temperature")
-        scalars["min_temperature_margin"] = (float(margin.min()), "K", "smallest T_limit - T (negative: limit violated)")
+        scalars["min_temperature_margin"] = (
+            float(margin.min()),
+            "K",
+            "smallest T_limit - T (negative: limit violated)",
+        )
     for name, (value, unit, long_name) in scalars.items():
         data_vars[name] = ((), value, {"units": unit, "long_name": long_name})
     ds = xr.Dataset(

@@ -21,16 +21,17 @@ from typing import Any
 
 import casadi as ca
 import numpy as np
-
+from cosim_models import STANDARD_GRAVITY
 from cosim_models import coil as coil_model
 from cosim_models import finger as finger_model
 from cosim_models.magnetics import cylinder_volume, permanent_magnet_moment
 
 from . import build, params
 from .adapters import ConstantUnit, FmuModelExchangeUnit, Unit, ports_from
+from .build import CASADI_VERSION
 from .errors import CosimError, InputError
 from .magnetic_block import Element, magnetics_unit
-from .master import Connection, Master, MasterSettings
+from .master import Connection, Master, MasterSettings, Result
 from .quantities import compatible
 from .scene import Scene
 
@@ -68,6 +69,29 @@ def _finger_values(scene: Scene, name: str, pset: params.ParameterSet, tip_mass:
     return v
 
 
+def _file_values(pset: params.ParameterSet) -> dict[str, float]:
+    """The parameter file's own values (without scene overrides)."""
+    if not pset.overrides:
+        return dict(pset.values)
+    return dict(params.load(str(pset.path), pset.kind).values)
+
+
+def finger_fmu_block(pset: params.ParameterSet) -> Any:
+    """The finger block an FMU is built from: the parameter file's values and a
+    neutral placement (scene values are set as FMU parameters at instantiation,
+    so placing, loading or re-parameterising a finger never rebuilds its FMU)."""
+    v = _file_values(pset)
+    v.update(tip_mass=0.0, base_x=0.0, base_y=0.0, base_z=0.0, base_yaw=0.0)
+    v.update(gravity_x=0.0, gravity_y=0.0, gravity_z=-STANDARD_GRAVITY)
+    v.update(axis_local_x=0.0, axis_local_y=0.0, axis_local_z=-1.0)
+    return finger_model.block(v, int(round(v["segments"])))
+
+
+def coil_fmu_block(pset: params.ParameterSet, thermal: bool = True) -> Any:
+    """The coil block an FMU is built from (the parameter file's values)."""
+    return coil_model.block(_file_values(pset), thermal=thermal)
+
+
 def finger_equilibrium(block: Any, n: int, pressure: float) -> np.ndarray:
     """Static equilibrium states (angles, zero rates) at ``pressure`` [Pa], no external load."""
     static = finger_model.static_function(n)
@@ -75,7 +99,9 @@ def finger_equilibrium(block: Any, n: int, pressure: float) -> np.ndarray:
     u = ca.DM([pressure, 0, 0, 0, 0, 0, 0])
     p = ca.DM(block.p0)
     residual = ca.Function("r", [q], [static(q, u, p)])
-    solver = ca.rootfinder("eq", "newton", residual, {"abstol": 1e-13, "max_iter": 100, "error_on_fail": True})
+    solver = ca.rootfinder(
+        "eq", "newton", residual, {"abstol": 1e-13, "max_iter": 100, "error_on_fail": True}
+    )
     names = block.names("params")
     q_rest = np.concatenate([np.full(n, block.p0[names.index("bend_per_pressure")] * pressure), np.zeros(n)])
     try:
@@ -99,6 +125,7 @@ def assemble(scene: Scene) -> Assembly:
     initial: dict[str, dict[str, list[float]]] = {}
     element_pose: dict[str, tuple[np.ndarray, np.ndarray]] = {}
     rtol = float(scene.master["rtol"])
+    integrator = str(scene.master["integrator"])
     omitted: list[str] = []
 
     # fingers first: their initial poses place the mounted coils
@@ -113,16 +140,31 @@ def assemble(scene: Scene) -> Assembly:
             if cp["type"] == "coil" and cp["mount"] == name
         )
         block = finger_model.block(_finger_values(scene, name, pset, tip_mass), n)
-        x0 = finger_equilibrium(block, n, part["pressure"]) if part["initial"] == "equilibrium" else np.zeros(4 * n)
+        fmu_block = finger_fmu_block(pset)
+        x0 = (
+            finger_equilibrium(block, n, part["pressure"])
+            if part["initial"] == "equilibrium"
+            else np.zeros(4 * n)
+        )
         _, y0 = block.function(x0, ca.DM([part["pressure"], 0, 0, 0, 0, 0, 0]), ca.DM(block.p0))
         y0 = np.asarray(y0).reshape(-1)
-        tip, axis = y0[0:3], y0[3:6]
+        tip, tip_axis = y0[0:3], y0[3:6]
         for c, cp in scene.parts.items():
             if cp["type"] == "coil" and cp["mount"] == name:
-                element_pose[c] = (tip, axis)
-        initial[name] = {"tip_position": tip.tolist(), "tip_axis": axis.tolist()}
-        fmus[name] = build.build(block)
-        units.append(FmuModelExchangeUnit(name, fmus[name].path, initial_states=x0, rtol=rtol))
+                element_pose[c] = (tip, tip_axis)
+        initial[name] = {"tip_position": tip.tolist(), "tip_axis": tip_axis.tolist()}
+        fmus[name] = build.build(fmu_block)
+        scene_params = dict(zip(block.names("params"), block.p0, strict=True))
+        units.append(
+            FmuModelExchangeUnit(
+                name,
+                fmus[name].path,
+                parameters=scene_params,
+                initial_states=x0,
+                rtol=rtol,
+                integrator=integrator,
+            )
+        )
         fixed[(name, "pressure")] = np.array([part["pressure"]])
 
     for name, part in scene.parts.items():
@@ -133,8 +175,13 @@ def assemble(scene: Scene) -> Assembly:
         if not part["thermal"]:
             omitted.append(f"{name}.thermal_state")
         block = coil_model.block(psets[name].values, thermal=part["thermal"])
-        fmus[name] = build.build(block)
-        units.append(FmuModelExchangeUnit(name, fmus[name].path, rtol=rtol))
+        fmus[name] = build.build(coil_fmu_block(psets[name], part["thermal"]))
+        scene_params = dict(zip(block.names("params"), block.p0, strict=True))
+        units.append(
+            FmuModelExchangeUnit(
+                name, fmus[name].path, parameters=scene_params, rtol=rtol, integrator=integrator
+            )
+        )
         fixed[(name, "voltage")] = np.array([part["voltage"]])
 
     for name, part in scene.parts.items():
@@ -147,7 +194,11 @@ def assemble(scene: Scene) -> Assembly:
         elif part["offset_from"] and part["offset"] is not None:
             ref = part["offset_from"]
             if ref not in element_pose:
-                raise InputError(src, f"parts.{name}.offset_from", f"'{ref}' has no initial pose (a coil mounted on a finger, or a placed magnet)")
+                raise InputError(
+                    src,
+                    f"parts.{name}.offset_from",
+                    f"'{ref}' has no initial pose (a coil mounted on a finger, or a placed magnet)",
+                )
             pos = element_pose[ref][0] + np.asarray(part["offset"], dtype=float)
             axis = element_pose[ref][1]
         else:
@@ -160,7 +211,9 @@ def assemble(scene: Scene) -> Assembly:
         moment = permanent_magnet_moment(pv["remanence"], cylinder_volume(pv["diameter"], pv["height"]))
         element_pose[name] = (pos, axis)
         initial[name] = {"position": pos.tolist(), "axis": axis.tolist(), "moment": [moment]}
-        ports = ports_from([("position", 3, "m"), ("axis", 3, "1"), ("velocity", 3, "m/s"), ("moment", 1, "A.m2")])
+        ports = ports_from(
+            [("position", 3, "m"), ("axis", 3, "1"), ("velocity", 3, "m/s"), ("moment", 1, "A.m2")]
+        )
         units.append(ConstantUnit(name, ports, np.concatenate([pos, axis, np.zeros(3), [moment]])))
 
     for name, part in scene.parts.items():
@@ -175,14 +228,24 @@ def assemble(scene: Scene) -> Assembly:
         key = f"connections[{k}]"
         src_unit, dst_unit = by_name[su], by_name[du]
         if sp not in src_unit.outputs_:
-            raise InputError(src, f"{key}.from", f"'{su}' has no output '{sp}' (outputs: {', '.join(src_unit.outputs_)})")
+            raise InputError(
+                src, f"{key}.from", f"'{su}' has no output '{sp}' (outputs: {', '.join(src_unit.outputs_)})"
+            )
         if dp not in dst_unit.inputs:
-            raise InputError(src, f"{key}.to", f"'{du}' has no input '{dp}' (inputs: {', '.join(dst_unit.inputs) or 'none'})")
+            raise InputError(
+                src,
+                f"{key}.to",
+                f"'{du}' has no input '{dp}' (inputs: {', '.join(dst_unit.inputs) or 'none'})",
+            )
         a, b = src_unit.outputs_[sp], dst_unit.inputs[dp]
         if a.size != b.size:
-            raise InputError(src, key, f"size mismatch: {su}.{sp} has {a.size} values, {du}.{dp} expects {b.size}")
+            raise InputError(
+                src, key, f"size mismatch: {su}.{sp} has {a.size} values, {du}.{dp} expects {b.size}"
+            )
         if not compatible(a.unit, b.unit):
-            raise InputError(src, key, f"unit mismatch: {su}.{sp} is [{a.unit}], {du}.{dp} expects [{b.unit}]")
+            raise InputError(
+                src, key, f"unit mismatch: {su}.{sp} is [{a.unit}], {du}.{dp} expects [{b.unit}]"
+            )
         connections.append(Connection(su, sp, du, dp))
     connected = {(c.dst_unit, c.dst_port) for c in connections}
     for unit in units:
@@ -209,7 +272,7 @@ def versions() -> dict[str, str]:
     return {
         "cosim": __version__,
         "python": platform.python_version(),
-        "casadi": ca.__version__,
+        "casadi": CASADI_VERSION,
         "fmpy": fmpy.__version__,
         "numpy": np.__version__,
         "xarray": xarray.__version__,
@@ -217,9 +280,11 @@ def versions() -> dict[str, str]:
     }
 
 
-def simulate(assembly: Assembly, settings: MasterSettings | None = None):  # type: ignore[no-untyped-def]
+def simulate(assembly: Assembly, settings: MasterSettings | None = None) -> Result:
     """Run the master on an assembly; returns the master's :class:`~cosim.master.Result`."""
-    master = Master(assembly.units, assembly.connections, settings or assembly.settings, assembly.fixed_inputs)
+    master = Master(
+        assembly.units, assembly.connections, settings or assembly.settings, assembly.fixed_inputs
+    )
     try:
         return master.run()
     finally:
@@ -228,5 +293,3 @@ def simulate(assembly: Assembly, settings: MasterSettings | None = None):  # typ
 
 def dump_json(obj: Any) -> str:
     return json.dumps(obj, sort_keys=True)
-
-

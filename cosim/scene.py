@@ -37,6 +37,7 @@ MASTER = {
     "step": F("quantity", "s", "positive"),
     "order": F("list", required=False, default=[]),
     "rtol": F("float", check="positive", required=False, default=1e-6),
+    "integrator": F("str", choices=("cvode", "radau"), required=False, default="cvode"),
 }
 _COMMON = {"type": F("str"), "parameters": F("str"), "params": F("table", required=False, default={})}
 PARTS: dict[str, dict[str, Field]] = {
@@ -112,7 +113,9 @@ def resolve(name_or_path: str | Path) -> Path:
     if bundled.exists():
         return bundled
     known = ", ".join(sorted(p.stem for p in SCENES_DIR.glob("*.toml")))
-    raise InputError(str(name_or_path), "<scene>", f"unknown scene (bundled: {known}, or a path to a .toml file)")
+    raise InputError(
+        str(name_or_path), "<scene>", f"unknown scene (bundled: {known}, or a path to a .toml file)"
+    )
 
 
 def _endpoint(source: str, key: str, text: Any, parts: dict[str, Any]) -> tuple[str, str]:
@@ -213,11 +216,15 @@ def from_dict(raw: dict[str, Any], source: str, text: str = "") -> Scene:
         for ref_key in ("mount", "offset_from"):
             ref = part.get(ref_key)
             if ref and ref not in parts:
-                raise InputError(source, f"parts.{name}.{ref_key}", f"unknown part '{ref}' (parts: {', '.join(parts)})")
+                raise InputError(
+                    source, f"parts.{name}.{ref_key}", f"unknown part '{ref}' (parts: {', '.join(parts)})"
+                )
         if part["type"] == "magnetics":
             for e in part["elements"]:
                 if e not in parts or parts[e]["type"] not in ("coil", "permanent_magnet"):
-                    raise InputError(source, f"parts.{name}.elements", f"'{e}' is not a coil or permanent_magnet part")
+                    raise InputError(
+                        source, f"parts.{name}.elements", f"'{e}' is not a coil or permanent_magnet part"
+                    )
     for name in master["order"]:
         if name not in parts:
             raise InputError(source, "master.order", f"unknown part '{name}'")

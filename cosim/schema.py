@@ -54,13 +54,20 @@ def _check(source: str, key: str, field: Field, x: float) -> None:
         raise InputError(source, key, f"expected a finite number, got {x}")
     ok, what = _CHECKS[field.check]
     if not ok(x):
-        raise InputError(source, key, f"expected {what} [{field.unit}], got {x:g} [{field.unit}] (non-physical)")
+        raise InputError(
+            source, key, f"expected {what} [{field.unit}], got {x:g} [{field.unit}] (non-physical)"
+        )
 
 
 def quantity(source: str, key: str, field: Field, raw: Any) -> Any:
     """Convert a ``{value, unit}`` table to SI (a float, or a list for vectors)."""
-    if not isinstance(raw, dict) or set(raw) - {"value", "unit", "source"} or "value" not in raw or "unit" not in raw:
-        raise InputError(source, key, f"expected a table {{ value = ..., unit = \"{field.unit}\" }}")
+    if (
+        not isinstance(raw, dict)
+        or set(raw) - {"value", "unit", "source"}
+        or "value" not in raw
+        or "unit" not in raw
+    ):
+        raise InputError(source, key, f'expected a table {{ value = ..., unit = "{field.unit}" }}')
     value, unit = raw["value"], raw["unit"]
     if not isinstance(unit, str):
         raise InputError(source, key, "expected the unit as a string")
@@ -114,7 +121,11 @@ def validate(source: str, prefix: str, table: Any, schema: dict[str, Field]) -> 
             out[key] = raw
         elif field.kind in ("int", "float"):
             if not _number(raw) or (field.kind == "int" and not isinstance(raw, int)):
-                raise InputError(source, name, f"expected {'an integer' if field.kind == 'int' else 'a number'}, got {raw!r}")
+                raise InputError(
+                    source,
+                    name,
+                    f"expected {'an integer' if field.kind == 'int' else 'a number'}, got {raw!r}",
+                )
             _check(source, name, field, float(raw))
             out[key] = raw
         elif field.kind == "list":

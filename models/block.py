@@ -69,9 +69,7 @@ def build_dae(block: Block) -> ca.DaeBuilder:
         for var in block.inputs
     ]
     ps = [
-        dae.add(
-            var.name, "parameter", "tunable", dict(unit=var.unit, description=var.description, start=val)
-        )
+        dae.add(var.name, "parameter", "tunable", dict(unit=var.unit, description=var.description, start=val))
         for var, val in zip(block.params, block.p0, strict=True)
     ]
     xdot, y = block.function(ca.vertcat(*xs), ca.vertcat(*us), ca.vertcat(*ps))

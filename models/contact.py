@@ -17,9 +17,7 @@ from typing import Any
 from . import vec as v
 
 
-def contact_force(
-    r: v.Vec, dv: v.Vec, distance: Any, stiffness: Any, damping: Any
-) -> v.Vec:
+def contact_force(r: v.Vec, dv: v.Vec, distance: Any, stiffness: Any, damping: Any) -> v.Vec:
     """Normal contact force [N] on element 2.
 
     ``r = p2 - p1`` [m], ``dv = v2 - v1`` [m/s], contact ``distance`` [m],

@@ -156,9 +156,7 @@ def block(values: dict[str, float], segments: int) -> Block:
     q, qd = x[: 2 * n], x[2 * n :]
     M, b, y = dyn(q, qd, u, ps)
     qdd = ca.solve(M, b, "ldl")
-    f = ca.Function(
-        f"finger{n}", [x, u, ps], [ca.vertcat(qd, qdd), y], ["x", "u", "p"], ["xdot", "y"]
-    )
+    f = ca.Function(f"finger{n}", [x, u, ps], [ca.vertcat(qd, qdd), y], ["x", "u", "p"], ["xdot", "y"])
     return Block(
         name=f"finger{n}",
         states=states(n),
