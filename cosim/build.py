@@ -12,7 +12,9 @@ README): a ``<UnitDefinitions>`` element is added for every unit the model
 uses (CasADi writes the ``unit`` attributes but not their definitions, which
 FMPy's validator reports), and ``variableNamingConvention`` is set to
 ``flat`` because CasADi's helper variables (``der(x)``,
-``__assign__der(x)__``) are not legal structured names.
+``__assign__der(x)__``) are not legal structured names; and the ``start``
+values of parameters and states, which CasADi prints with 6 significant
+digits, are rewritten with the block's exact values.
 """
 
 from __future__ import annotations
@@ -37,6 +39,8 @@ from cosim_models.block import Block, build_dae
 from . import quantities
 from .errors import BuildError
 
+BUILD_FORMAT = 2
+"""Version of the export post-processing; part of the content hash."""
 CASADI_VERSION = str(getattr(ca, "__version__", "unknown"))
 _DIM_ATTRS = ("m", "kg", "s", "A", "K", "rad")
 
@@ -69,6 +73,7 @@ def content_hash(block: Block) -> str:
                 "x0": block.x0,
                 "options": {k: str(v) for k, v in block.options.items()},
                 "casadi": CASADI_VERSION,
+                "build_format": BUILD_FORMAT,
             },
             sort_keys=True,
         ).encode()
@@ -111,10 +116,15 @@ def _chdir(path: Path) -> Iterator[None]:
         os.chdir(old)
 
 
-def _patch_model_description(path: Path) -> None:
+def _patch_model_description(path: Path, starts: dict[str, float]) -> None:
     tree = ET.parse(path)
     root = tree.getroot()
     root.set("variableNamingConvention", "flat")
+    # CasADi writes start values with 6 significant digits: restore them exactly
+    for el in root.iter():
+        name = el.get("name")
+        if name in starts and el.get("start") is not None:
+            el.set("start", repr(float(starts[name])))
     units = sorted({str(el.get("unit")) for el in root.iter() if el.get("unit")})
     if units and root.find("UnitDefinitions") is None:
         defs = ET.Element("UnitDefinitions")
@@ -148,7 +158,9 @@ def build(block: Block, force: bool = False) -> BuiltFMU:
         with _chdir(work):
             try:
                 files = dae.export_fmu({"no_warning": True})
-                _patch_model_description(work / "modelDescription.xml")
+                starts = dict(zip(block.names("params"), block.p0, strict=True))
+                starts.update(zip(block.names("states"), block.x0, strict=True))
+                _patch_model_description(work / "modelDescription.xml", starts)
                 files = dae.compile_fmu(files, {"include_dirs": [str(include)]})
                 packed = dae.pack_fmu(files, {})
             except RuntimeError as exc:

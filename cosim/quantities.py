@@ -47,7 +47,7 @@ _UNITS: dict[str, tuple[float, tuple[int, ...]]] = {
     "Wb": (1.0, _d(kg=1, m=2, s=-2, A=-1)),
 }
 _PREFIX = {"k": 1e3, "M": 1e6, "c": 1e-2, "m": 1e-3, "u": 1e-6, "µ": 1e-6, "n": 1e-9}
-_FACTOR = re.compile(r"^([^\d^\-]+)\^?(-?\d+)?$")
+_FACTOR = re.compile(r"^([^\d^\-]+)(?:\^?(-?\d+))?$")
 
 
 class UnitError(ValueError):
@@ -109,7 +109,7 @@ def to_si(value: float, unit: str, expected: str) -> float:
     if unit == "degC":
         if parse(expected).dims != _d(K=1):
             raise UnitError(f"degC is a temperature, expected [{expected}]")
-        return value + 273.15
+        return (value + 273.15) / parse(expected).factor
     got, want = parse(unit), parse(expected)
     if got.dims != want.dims:
         raise UnitError(f"unit [{unit}] is not compatible with [{expected}]")

@@ -11,12 +11,12 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-
-from cosim import build, params
 from cosim_models import STANDARD_GRAVITY
 from cosim_models import coil as coil_model
 from cosim_models import finger as finger_model
 from cosim_models.block import Block
+
+from cosim import build, params
 
 
 @dataclass(frozen=True)

@@ -7,9 +7,9 @@ import sys
 from pathlib import Path
 
 import pytest
+from cosim_models import SCENES_DIR
 
 from cosim import cli
-from cosim_models import SCENES_DIR
 
 GUIDANCE = (SCENES_DIR / "guidance.toml").read_text()
 
@@ -21,16 +21,63 @@ def _scene(tmp_path: Path, text: str) -> Path:
 
 
 CASES = [
-    ("unknown key", GUIDANCE.replace('law = "dipole"', 'law = "dipole"\ncolour = "red"'), "parts.magnetics.colour", "unknown key"),
-    ("wrong type", GUIDANCE.replace('initial = "equilibrium"', "initial = 3"), "parts.finger.initial", "expected a string"),
-    ("missing part", GUIDANCE.replace('to = "magnetics.coil_moment"', 'to = "magnetix.coil_moment"'), "connections[3].to", "unknown part 'magnetix'"),
-    ("missing key", GUIDANCE.replace('voltage = { value = 10.25, unit = "V" }', ""), "parts.coil.voltage", "missing required key"),
-    ("unit mismatch", GUIDANCE.replace('voltage = { value = 10.25, unit = "V" }', 'voltage = { value = 10.25, unit = "A" }'), "parts.coil.voltage", "unit mismatch"),
-    ("negative mass", GUIDANCE.replace('type = "coil"', 'type = "coil"\nparams = { mass = { value = -5, unit = "g" } }'), "parts.coil.params.mass", "non-physical"),
-    ("zero turns", GUIDANCE.replace('type = "coil"', 'type = "coil"\nparams = { turns = { value = 0, unit = "1" } }'), "parts.coil.params.turns", "positive"),
-    ("unknown part type", GUIDANCE.replace('type = "permanent_magnet"', 'type = "magnet"'), "parts.target.type", "unknown part type"),
+    (
+        "unknown key",
+        GUIDANCE.replace('law = "dipole"', 'law = "dipole"\ncolour = "red"'),
+        "parts.magnetics.colour",
+        "unknown key",
+    ),
+    (
+        "wrong type",
+        GUIDANCE.replace('initial = "equilibrium"', "initial = 3"),
+        "parts.finger.initial",
+        "expected a string",
+    ),
+    (
+        "missing part",
+        GUIDANCE.replace('to = "magnetics.coil_moment"', 'to = "magnetix.coil_moment"'),
+        "connections[3].to",
+        "unknown part 'magnetix'",
+    ),
+    (
+        "missing key",
+        GUIDANCE.replace('voltage = { value = 10.25, unit = "V" }', ""),
+        "parts.coil.voltage",
+        "missing required key",
+    ),
+    (
+        "unit mismatch",
+        GUIDANCE.replace(
+            'voltage = { value = 10.25, unit = "V" }', 'voltage = { value = 10.25, unit = "A" }'
+        ),
+        "parts.coil.voltage",
+        "unit mismatch",
+    ),
+    (
+        "negative mass",
+        GUIDANCE.replace('type = "coil"', 'type = "coil"\nparams = { mass = { value = -5, unit = "g" } }'),
+        "parts.coil.params.mass",
+        "non-physical",
+    ),
+    (
+        "zero turns",
+        GUIDANCE.replace('type = "coil"', 'type = "coil"\nparams = { turns = { value = 0, unit = "1" } }'),
+        "parts.coil.params.turns",
+        "positive",
+    ),
+    (
+        "unknown part type",
+        GUIDANCE.replace('type = "permanent_magnet"', 'type = "magnet"'),
+        "parts.target.type",
+        "unknown part type",
+    ),
     ("bad toml", GUIDANCE.replace("[master]", "[master"), "<file>", "invalid TOML"),
-    ("negative step", GUIDANCE.replace('step = { value = 0.5, unit = "ms" }', 'step = { value = -0.5, unit = "ms" }'), "master.step", "positive"),
+    (
+        "negative step",
+        GUIDANCE.replace('step = { value = 0.5, unit = "ms" }', 'step = { value = -0.5, unit = "ms" }'),
+        "master.step",
+        "positive",
+    ),
 ]
 
 
@@ -46,7 +93,10 @@ def test_bad_scene_is_one_line_error(tmp_path, capsys, label, text, key, expecte
 
 
 def test_connection_unit_mismatch_is_caught_on_load(tmp_path, capsys):
-    text = GUIDANCE.replace('from = "coil.moment"\nto = "magnetics.coil_moment"', 'from = "coil.current"\nto = "magnetics.coil_moment"')
+    text = GUIDANCE.replace(
+        'from = "coil.moment"\nto = "magnetics.coil_moment"',
+        'from = "coil.current"\nto = "magnetics.coil_moment"',
+    )
     path = _scene(tmp_path, text)
     code = cli.main(["run", str(path)])
     err = capsys.readouterr().err.strip()
@@ -54,7 +104,10 @@ def test_connection_unit_mismatch_is_caught_on_load(tmp_path, capsys):
 
 
 def test_connection_size_mismatch_is_caught_on_load(tmp_path, capsys):
-    text = GUIDANCE.replace('from = "coil.moment"\nto = "magnetics.coil_moment"', 'from = "coil.moment"\nto = "magnetics.coil_axis"')
+    text = GUIDANCE.replace(
+        'from = "coil.moment"\nto = "magnetics.coil_moment"',
+        'from = "coil.moment"\nto = "magnetics.coil_axis"',
+    )
     path = _scene(tmp_path, text)
     code = cli.main(["run", str(path)])
     err = capsys.readouterr().err.strip()
@@ -69,7 +122,9 @@ def test_unknown_scene_name(capsys):
 
 def test_subprocess_error_has_no_traceback(tmp_path):
     path = _scene(tmp_path, GUIDANCE.replace('law = "dipole"', 'law = "quadrupole"'))
-    proc = subprocess.run([sys.executable, "-m", "cosim", "run", str(path)], capture_output=True, text=True, timeout=120)
+    proc = subprocess.run(
+        [sys.executable, "-m", "cosim", "run", str(path)], capture_output=True, text=True, timeout=120
+    )
     assert proc.returncode == 2
     assert "Traceback" not in proc.stderr
     assert "parts.magnetics.law" in proc.stderr and "dipole" in proc.stderr
@@ -79,9 +134,22 @@ def test_subprocess_error_has_no_traceback(tmp_path):
 def test_cli_run_writes_dataset_and_plot(tmp_path):
     out = tmp_path / "g.h5"
     proc = subprocess.run(
-        [sys.executable, "-m", "cosim", "run", "guidance", "--out", str(out), "--stop-time", "0.15",
-         "--set", "parts.coil.voltage=10.25 V"],
-        capture_output=True, text=True, timeout=300,
+        [
+            sys.executable,
+            "-m",
+            "cosim",
+            "run",
+            "guidance",
+            "--out",
+            str(out),
+            "--stop-time",
+            "0.15",
+            "--set",
+            "parts.coil.voltage=10.25 V",
+        ],
+        capture_output=True,
+        text=True,
+        timeout=300,
     )
     assert proc.returncode == 0, proc.stderr
     assert out.exists() and out.with_suffix(".png").stat().st_size > 10_000

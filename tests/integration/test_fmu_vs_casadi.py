@@ -85,7 +85,9 @@ def test_fmu_matches_casadi_function(case) -> None:  # type: ignore[no-untyped-d
     _check_unit_against_block(built, built.parameters, built.block.p0, sample, seed=1234)
 
 
-def test_fmu_matches_casadi_function_with_tuned_parameters(finger_fmu, finger_segments, make_finger_values) -> None:  # type: ignore[no-untyped-def]
+def test_fmu_matches_casadi_function_with_tuned_parameters(
+    finger_fmu, finger_segments, make_finger_values
+) -> None:  # type: ignore[no-untyped-def]
     """The tunable parameters reach the FMU equations: a rotated, offset base, tilted
     gravity and magnet axis, other stiffnesses, set at run time on the cached FMU."""
     values = make_finger_values(
@@ -105,38 +107,36 @@ def test_fmu_matches_casadi_function_with_tuned_parameters(finger_fmu, finger_se
     )
 
 
-_START_PRECISION_BUG = (
-    "modelDescription.xml written by casadi's DaeBuilder.export_fmu stores parameter start values "
-    "with 6 significant digits (bend_per_pressure = 1.3089969389957472e-05 becomes 1.309e-05, "
-    "tip_mass 0.052000000000000005 becomes 0.052); cosim.build does not restore them and "
-    "FmuModelExchangeUnit uses float(v.start) as the parameter values"
-)
+# Regression: CasADi's DaeBuilder.export_fmu prints start values with 6 significant
+# digits (bend_per_pressure = 1.3089969389957472e-05 became 1.309e-05, tip_mass
+# 0.052000000000000005 became 0.052), and a unit created without parameter overrides
+# uses those start values; cosim.build must restore them exactly.
+_CASES = ["coil", "coil_isothermal", "finger"]
 
 
 def _default_case(request, name):  # type: ignore[no-untyped-def]
-    return request.getfixturevalue({"coil": "coil_thermal_fmu", "coil_isothermal": "coil_isothermal_fmu"}.get(name, "finger_fmu"))
+    return request.getfixturevalue(
+        {"coil": "coil_thermal_fmu", "coil_isothermal": "coil_isothermal_fmu"}.get(name, "finger_fmu")
+    )
 
 
-@pytest.mark.parametrize(
-    "name",
-    ["coil", "coil_isothermal", pytest.param("finger", marks=pytest.mark.xfail(strict=True, reason=_START_PRECISION_BUG))],
-)
-def test_fmu_parameter_start_values_are_the_block_values(request, name: str) -> None:
-    """The FMU's parameter start values are the block's values to the last bit (the build
-    is cached by a hash of the exact values, so the FMU must carry exactly those)."""
+@pytest.mark.parametrize("name", _CASES)
+def test_fmu_start_values_are_the_block_values(request, name: str) -> None:
+    """The FMU's parameter and state start values are the block's values to the last bit
+    (the build is cached by a hash of the exact values, so the FMU must carry exactly those)."""
     built = _default_case(request, name)
     md = read_model_description(str(built.path))
     start = {v.name: float(v.start) for v in md.modelVariables if v.causality == "parameter"}
     assert start == built.parameters
+    states = {v.name: float(v.start) for v in md.modelVariables if v.name in built.block.names("states")}
+    assert states == dict(zip(built.block.names("states"), built.block.x0, strict=True))
 
 
-@pytest.mark.parametrize(
-    "name",
-    ["coil", "coil_isothermal", pytest.param("finger", marks=pytest.mark.xfail(strict=True, reason=_START_PRECISION_BUG))],
-)
-def test_fmu_with_default_parameters_matches_casadi_function(request, name: str, finger_segments: int) -> None:
-    """A unit created as :mod:`cosim.scenario` creates it (no parameter overrides)
-    evaluates the block with ``block.p0``."""
+@pytest.mark.parametrize("name", _CASES)
+def test_fmu_with_default_parameters_matches_casadi_function(
+    request, name: str, finger_segments: int
+) -> None:
+    """A unit created without parameter overrides evaluates the block with ``block.p0``."""
     built = _default_case(request, name)
     if name == "finger":
         sample = lambda rng: _finger_sample(rng, finger_segments)  # noqa: E731

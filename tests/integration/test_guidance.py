@@ -84,7 +84,10 @@ def test_divergence_is_diagnosed_and_partial_result_kept():
     # a contact far too stiff for an explicit coupling at this macro step
     ds = cosim.run(
         "guidance",
-        overrides={"parts.magnetics.contact_stiffness": "1e9 N/m", "parts.magnetics.contact_damping": "0 N.s/m"},
+        overrides={
+            "parts.magnetics.contact_stiffness": "1e9 N/m",
+            "parts.magnetics.contact_damping": "0 N.s/m",
+        },
         algorithm="jacobi",
         step=2e-3,
         stop_time=0.3,

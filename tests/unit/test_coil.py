@@ -6,11 +6,11 @@ import math
 
 import numpy as np
 import pytest
-
-from cosim.adapters import FmuModelExchangeUnit
 from cosim_models import T_REF
 from cosim_models.coil import resistance
 from cosim_models.magnetics import electromagnet_moment, remanent_magnetisation
+
+from cosim.adapters import FmuModelExchangeUnit
 
 VOLTAGE = 12.0  # [V]
 

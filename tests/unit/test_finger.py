@@ -5,22 +5,26 @@ from __future__ import annotations
 import casadi as ca
 import numpy as np
 import pytest
+from cosim_models import finger as finger_model
 
 from cosim.scenario import finger_equilibrium
-from cosim_models import finger as finger_model
 
 
 def _p_dict(values: dict[str, float]) -> dict[str, float]:
     return {var.name: float(values[var.name]) for var in finger_model.PARAMS}
 
 
-def _solve_static(n: int, values: dict[str, float], u: list[float], q_guess: np.ndarray | None = None) -> np.ndarray:
+def _solve_static(
+    n: int, values: dict[str, float], u: list[float], q_guess: np.ndarray | None = None
+) -> np.ndarray:
     """q with static_function(q, u, p) = 0, by CasADi's Newton rootfinder."""
     static = finger_model.static_function(n)
     q = ca.SX.sym("q", 2 * n)
     p = ca.DM([values[var.name] for var in finger_model.PARAMS])
     residual = ca.Function("r", [q], [static(q, ca.DM(u), p)])
-    solver = ca.rootfinder("static", "newton", residual, {"abstol": 1e-15, "max_iter": 50, "error_on_fail": True})
+    solver = ca.rootfinder(
+        "static", "newton", residual, {"abstol": 1e-15, "max_iter": 50, "error_on_fail": True}
+    )
     q0 = np.zeros(2 * n) if q_guess is None else q_guess
     sol = np.asarray(solver(ca.DM(q0)).full()).reshape(-1)
     res = np.asarray(residual(ca.DM(sol)).full()).reshape(-1)
@@ -121,12 +125,12 @@ def test_gravity_sag_is_downwards_and_linear_for_a_light_finger(make_finger_valu
     values = make_finger_values(gravity=(0.0, 0.0, -g))
     q = _solve_static(n, values, [0.0] * 7)
     tip = _tip(n, values, q)
-    l, k = values["segment_length"], values["k_flex"]
+    seg, k = values["segment_length"], values["k_flex"]
     # joint j (0-based, at node j) carries the moment of the weights of nodes j+1..n
     masses = np.full(n, values["segment_mass"])
     masses[-1] += values["tip_mass"]
-    moments = np.array([sum(masses[i] * g * (i + 1 - j) * l for i in range(j, n)) for j in range(n)])
+    moments = np.array([sum(masses[i] * g * (i + 1 - j) * seg for i in range(j, n)) for j in range(n)])
     theta = moments / k  # positive: curls towards -z
-    expected = -float(sum(theta[j] * (n - j) * l for j in range(n)))
+    expected = -float(sum(theta[j] * (n - j) * seg for j in range(n)))
     assert tip[2] < 0.0
     assert tip[2] == pytest.approx(expected, rel=1e-2)

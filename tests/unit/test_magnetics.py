@@ -7,8 +7,6 @@ import math
 import casadi as ca
 import numpy as np
 import pytest
-
-from cosim.magnetic_block import Element, magnetics_unit
 from cosim_models import MU0
 from cosim_models.contact import contact_force
 from cosim_models.magnetics import (
@@ -20,6 +18,8 @@ from cosim_models.magnetics import (
     dipole_torque,
     permanent_magnet_moment,
 )
+
+from cosim.magnetic_block import Element, magnetics_unit
 
 # the paper's magnet: 1 T, 10 mm x 5 mm -> m ~ 0.31 A.m2; the coil ~ 1 A.m2
 M_SCALE = permanent_magnet_moment(1.0, cylinder_volume(0.010, 0.005))
@@ -70,7 +70,9 @@ def test_torque_is_m2_cross_b1_and_minus_angular_gradient(m1, m2, r) -> None:  #
     scale = float(np.linalg.norm(torque))
     for axis in np.eye(3):
         dth = 1e-6
-        du = dipole_energy(m1, _rotation(axis, dth) @ m2, r) - dipole_energy(m1, _rotation(axis, -dth) @ m2, r)
+        du = dipole_energy(m1, _rotation(axis, dth) @ m2, r) - dipole_energy(
+            m1, _rotation(axis, -dth) @ m2, r
+        )
         assert float(torque @ axis) == pytest.approx(-du / (2.0 * dth), rel=1e-6, abs=1e-6 * scale)
 
 
@@ -100,7 +102,9 @@ def test_far_field_force_scales_as_inverse_fourth_power() -> None:
     fz = np.array([dipole_force(m1, m2, r * z)[2] for r in radii])
     slope = np.diff(np.log(np.abs(fz))) / np.diff(np.log(radii))
     np.testing.assert_allclose(slope, -4.0, rtol=1e-12)
-    assert dipole_force(m1, m2, 0.02 * z)[2] / dipole_force(m1, m2, 0.04 * z)[2] == pytest.approx(16.0, rel=1e-14)
+    assert dipole_force(m1, m2, 0.02 * z)[2] / dipole_force(m1, m2, 0.04 * z)[2] == pytest.approx(
+        16.0, rel=1e-14
+    )
 
 
 def test_numpy_vectorised_and_casadi_backends_agree() -> None:
@@ -192,7 +196,12 @@ def test_block_two_elements_third_law_is_exact() -> None:
     rng = np.random.default_rng(5)
     for _ in range(10):
         poses = {
-            n: (rng.uniform(-0.03, 0.03, 3), _unit_axis(rng.normal(size=3)), rng.normal(size=3) * 0.1, rng.uniform(-1, 1))
+            n: (
+                rng.uniform(-0.03, 0.03, 3),
+                _unit_axis(rng.normal(size=3)),
+                rng.normal(size=3) * 0.1,
+                rng.uniform(-1, 1),
+            )
             for n in ("a", "b")
         }
         unit.set_inputs(_block_inputs(unit, poses))

@@ -83,12 +83,6 @@ def test_incompatible_units_raise(unit: str, expected: str) -> None:
         to_si(1.0, unit, expected)
 
 
-_DANGLING_CARET = (
-    "quantities._FACTOR accepts a '^' with no exponent after it ('kPa^' parses as kPa): "
-    "the caret and the exponent are optional independently"
-)
-
-
 @pytest.mark.parametrize(
     "unit",
     [
@@ -101,7 +95,8 @@ _DANGLING_CARET = (
         "degC.s",
         "xm",
         "m2.5",
-        pytest.param("kPa^", marks=pytest.mark.xfail(strict=True, reason=_DANGLING_CARET)),
+        "kPa^",  # regression: a caret without an exponent used to parse as kPa
+        "m^",
     ],
 )
 def test_malformed_or_unknown_units_raise(unit: str) -> None:
@@ -132,3 +127,7 @@ def test_symbol_table_is_si_coherent() -> None:
     assert parse("H").dims == parse("Ohm.s").dims
     assert parse("Wb").dims == parse("T.m2").dims == parse("V.s").dims
     assert quantities.parse("Pa").dims == parse("N/m2").dims
+
+
+def test_degc_to_a_scaled_kelvin_unit() -> None:
+    assert to_si(20.0, "degC", "mK") == pytest.approx(293150.0, rel=1e-15)
