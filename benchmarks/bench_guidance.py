@@ -43,6 +43,8 @@ from typing import Any
 import casadi as ca
 import fmpy
 import numpy as np
+from cosim_models import coil as coil_model
+from cosim_models import finger as finger_model
 from fmpy import extract, read_model_description
 from fmpy.fmi3 import FMU3Model
 from fmpy.sundials import CVodeSolver
@@ -53,8 +55,6 @@ from cosim import results, scenario
 from cosim import scene as scene_mod
 from cosim.adapters import CasadiUnit, FmuModelExchangeUnit
 from cosim.master import MasterSettings
-from cosim_models import coil as coil_model
-from cosim_models import finger as finger_model
 
 SCENE = "guidance"
 RESULTS = Path(__file__).resolve().parent / "results_guidance.md"
@@ -347,7 +347,7 @@ def run_plain(s: Setup, fmus: dict[str, PlainFmu], n_steps: int | None = None) -
         rhs=rhs,
         steps=steps,
         macro_steps=n_steps,
-        jacobians=f"finite differences, {jac_rhs} rhs",
+        jacobians=f"{jac_rhs} extra rhs evaluations",
     )
 
 
@@ -407,7 +407,7 @@ def run_reference(s: Setup, ref: Reference) -> RunResult:
         wall=wall,
         rhs=int(st["nfevals"]),
         steps=int(st["nsteps"]),
-        jacobians=f"exact (AD), {int(st['n_call_jacF'])} evaluations, {st['t_wall_jacF']:.3f} s",
+        jacobians=f"{int(st['n_call_jacF'])} exact (AD) Jacobians taking {st['t_wall_jacF']:.3f} s of the {wall:.3f} s",
     )
 
 
@@ -426,7 +426,9 @@ def max_tip_diff(a: RunResult, b: RunResult, until: float = float("inf")) -> flo
 def _ms(t: float, signed: bool = False) -> str:
     if not np.isfinite(t):
         return "no contact"
-    return f"{t * 1e3:+.3f} ms" if signed else f"{t * 1e3:.3f} ms"
+    if signed:
+        return f"{t * 1e3:+.3f} ms" if abs(t) >= 5e-7 else f"{t * 1e3:+.1e} ms"
+    return f"{t * 1e3:.3f} ms"
 
 
 def table(rows: list[tuple[str, RunResult]], master: RunResult, ref: RunResult, repeat: int) -> str:
@@ -453,6 +455,28 @@ def table(rows: list[tuple[str, RunResult]], master: RunResult, ref: RunResult, 
     return "\n".join(lines)
 
 
+def convergence(s: Setup, divisors: tuple[int, ...] = (1, 2, 4)) -> str:
+    """The master's coupling error at shrinking macro steps, against a tight CasADi run (untimed)."""
+    lines = [
+        "| macro step [ms] | master wall time [s] | contact_time − CasADi | max \\|tip − tip(CasADi)\\| [mm] |",
+        "|---:|---:|---:|---:|",
+    ]
+    start, stop = s.settings.start_time, s.settings.stop_time
+    for d in divisors:
+        h = s.settings.step / d
+        n = int(round((stop - start) / h))
+        sd = dataclasses.replace(
+            s, settings=dataclasses.replace(s.settings, step=h), n_steps=n, grid=start + h * np.arange(n + 1)
+        )
+        m = run_master(sd)
+        ref = run_reference(sd, make_reference(sd, 1e-10, 1e-12))
+        lines.append(
+            f"| {h * 1e3:g} | {m.wall:.3f} | {_ms(m.contact_time - ref.contact_time, signed=True)} "
+            f"| {max_tip_diff(m, ref) * 1e3:.4f} |"
+        )
+    return "\n".join(lines)
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(
         description="Guidance scene: our master vs a plain FMPy loop vs monolithic CasADi.",
@@ -469,6 +493,11 @@ def main(argv: list[str] | None = None) -> int:
         "--no-check",
         action="store_true",
         help="skip the untimed rtol 1e-10 run that checks the CasADi reference",
+    )
+    ap.add_argument(
+        "--convergence",
+        action="store_true",
+        help="also run the master at h/2 and h/4 against a tight CasADi run (untimed, slower)",
     )
     args = ap.parse_args(argv)
     if args.repeat < 1:
@@ -547,8 +576,8 @@ def main(argv: list[str] | None = None) -> int:
         f"All timed runs [s]: {all_walls}.",
         "",
         "rhs evaluations: right-hand sides evaluated by the integrators, summed over the macro steps and the "
-        "FMUs, Jacobians not included. Jacobians: (1), (2) CVODE's dense finite differences "
-        f"({plain.jacobians} in (2); the master does not count them); (3) {casadi.jacobians}. "
+        "FMUs, Jacobians not included. Jacobians: (1) and (2) CVODE's dense difference quotients "
+        f"({plain.jacobians} in (2), not counted by the master); (3) {casadi.jacobians}. "
         f"The master's own `rhs_evaluations` statistic is {master.extra.get('master stat rhs_evaluations', '?')}: "
         "it adds the magnetic unit's evaluations to the FMUs' (see the report).",
         "",
@@ -558,6 +587,14 @@ def main(argv: list[str] | None = None) -> int:
     ]
     if check:
         notes += ["", check]
+    if args.convergence:
+        log("convergence: master at h, h/2, h/4 against CasADi at rtol 1e-10 ...")
+        notes += [
+            "",
+            "Coupling error of the master (single untimed runs; reference: CasADi at rtol 1e-10 on each grid):",
+            "",
+            convergence(s),
+        ]
 
     print()
     print(tab)

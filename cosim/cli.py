@@ -59,13 +59,14 @@ def cmd_run(args: argparse.Namespace) -> int:
     print(f"  dataset             {out}")
     if png:
         print(f"  plot                {png}")
-    return 0 if ds.attrs["status"] == "ok" else 1
+    return 1 if ds.attrs["status"] == "failed" else 0
 
 
 def cmd_fmus(args: argparse.Namespace) -> int:
     from . import build, params, scenario
 
-    if args.action == "build":
+    def current() -> list[build.BuiltFMU]:
+        """The FMUs of the bundled parameter sets, built if missing."""
         coil = params.load("paper_coil", "coil")
         finger = params.load("pneuflex", "finger")
         blocks = [
@@ -73,8 +74,10 @@ def cmd_fmus(args: argparse.Namespace) -> int:
             scenario.coil_fmu_block(coil, False),
             scenario.finger_fmu_block(finger),
         ]
-        for block in blocks:
-            built = build.build(block, force=args.force)
+        return [build.build(block, force=args.force) for block in blocks]
+
+    if args.action == "build":
+        for built in current():
             print(f"{built.path.name}  (content {built.content_hash[:12]})")
         return 0
     if args.action == "list":
@@ -84,9 +87,7 @@ def cmd_fmus(args: argparse.Namespace) -> int:
         for row in rows:
             print(f"{row['file']:40s} {row['name']:18s} {row['size_kB']:>6s} kB  sha256 {row['sha256']}")
         return 0
-    paths = [Path(p) for p in args.paths] or sorted(build.fmu_dir().glob("*.fmu"))
-    if not paths:
-        raise CosimError(f"no FMUs to validate in {build.fmu_dir()} (run 'cosim fmus build')")
+    paths = [Path(p) for p in args.paths] or [b.path for b in current()]
     bad = 0
     for path in paths:
         if not path.exists():
@@ -118,7 +119,7 @@ def parser() -> argparse.ArgumentParser:
     r.set_defaults(func=cmd_run)
     f = sub.add_parser("fmus", help="build, list or validate the FMUs")
     f.add_argument("action", choices=("build", "list", "validate"))
-    f.add_argument("paths", nargs="*", help="FMUs to validate (default: all in fmus/)")
+    f.add_argument("paths", nargs="*", help="FMUs to validate (default: the current FMUs, built if missing)")
     f.add_argument("--force", action="store_true", help="rebuild even if cached")
     f.set_defaults(func=cmd_fmus)
     return p

@@ -40,6 +40,24 @@ class Connection:
     dst_port: str
 
 
+@dataclass(frozen=True)
+class LimitMonitor:
+    """Watch ``unit.output`` (a margin: negative means violated) after every step.
+
+    ``policy``: ``flag`` (record only), ``stop`` (end the run, status
+    ``stopped``) or ``cut`` (set the fixed input ``cut_input`` of ``unit`` to 0
+    from then on: the driver is switched off).
+    """
+
+    unit: str
+    output: str
+    policy: str
+    cut_input: str = ""
+
+
+LIMIT_POLICIES = ("flag", "stop", "cut")
+
+
 @dataclass
 class MasterSettings:
     algorithm: str = "gauss-seidel"
@@ -60,6 +78,7 @@ class Result:
     message: str
     wall_time: float
     stats: dict[str, int] = field(default_factory=dict)
+    events: dict[str, float] = field(default_factory=dict)
 
 
 class Master:
@@ -69,7 +88,10 @@ class Master:
         connections: list[Connection],
         settings: MasterSettings,
         fixed_inputs: dict[tuple[str, str], np.ndarray] | None = None,
+        monitors: list[LimitMonitor] | None = None,
     ) -> None:
+        self.monitors = list(monitors or [])
+        self.events: dict[str, float] = {}
         if settings.algorithm not in ALGORITHMS:
             raise CosimError(f"unknown algorithm '{settings.algorithm}' (expected {', '.join(ALGORITHMS)})")
         self.units = {u.name: u for u in units}
@@ -119,6 +141,23 @@ class Master:
                 var = self.units[name].output_names()[k]
                 what = "is not finite" if not np.isfinite(y[k]) else f"exceeds {limit:g} (blow-up)"
                 raise SimulationError(name, var, t, f"output {what}: {y[k]}")
+
+    def _watch(self, t: float) -> bool:
+        """Apply the limit monitors at time ``t``; True when the run must stop."""
+        stop = False
+        for mon in self.monitors:
+            unit = self.units[mon.unit]
+            value = float(self._y[mon.unit][unit.outputs_[mon.output].slice][0])
+            if value >= 0.0:
+                continue
+            key = f"{mon.unit}.{mon.output}"
+            self.events.setdefault(f"limit_violated:{key}", t)
+            if mon.policy == "stop":
+                stop = True
+            elif mon.policy == "cut" and f"driver_cut:{mon.unit}" not in self.events:
+                self.events[f"driver_cut:{mon.unit}"] = t
+                self._u[mon.unit][unit.inputs[mon.cut_input].slice] = 0.0
+        return stop
 
     def run(self) -> Result:
         s = self.settings
@@ -170,11 +209,19 @@ class Master:
                         self._y[unit.name] = unit.outputs()
                 self._check(t_next)
                 done = k + 1
+                if self.monitors and self._watch(t_next):
+                    records_t.append(t_next)
+                    records.append(np.concatenate([self._y[n] for n in self.units]))
+                    status = "stopped"
+                    message = "; ".join(f"{k_} at t = {v:.6g} s" for k_, v in self.events.items())
+                    break
                 if (k + 1) % s.record_every == 0 or k + 1 == n_steps:
                     records_t.append(t_next)
                     records.append(np.concatenate([self._y[n] for n in self.units]))
         except SimulationError as exc:
             status, message = "failed", str(exc)  # the samples up to the last good step are kept
+        if self.events and status == "ok":
+            message = "; ".join(f"{k_} at t = {v:.6g} s" for k_, v in self.events.items())
         wall = _time.perf_counter() - wall0
         data = np.array(records)
         outputs: dict[str, np.ndarray] = {}
@@ -191,7 +238,9 @@ class Master:
             "rhs_evaluations": sum(u.stats.rhs_evaluations for u in self.units.values()),
             "integrator_steps": sum(u.stats.integrator_steps for u in self.units.values()),
         }
-        return Result(np.array(records_t), outputs, units, status, message, wall, stats)
+        result = Result(np.array(records_t), outputs, units, status, message, wall, stats)
+        result.events = dict(self.events)
+        return result
 
     def close(self) -> None:
         for unit in self.units.values():

@@ -106,6 +106,8 @@ def to_dataset(result: Result, attrs: dict[str, Any], report: dict[str, Any] | N
     ds.attrs["wall_time"] = result.wall_time
     for key, value in result.stats.items():
         ds.attrs[key] = value
+    ds.attrs["events"] = json.dumps(result.events, sort_keys=True)
+    ds.attrs["limit_violated"] = int(any(k.startswith("limit_violated") for k in result.events))
     return ds
 
 

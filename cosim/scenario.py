@@ -31,7 +31,7 @@ from .adapters import ConstantUnit, FmuModelExchangeUnit, Unit, ports_from
 from .build import CASADI_VERSION
 from .errors import CosimError, InputError
 from .magnetic_block import Element, magnetics_unit
-from .master import Connection, Master, MasterSettings, Result
+from .master import Connection, LimitMonitor, Master, MasterSettings, Result
 from .quantities import compatible
 from .scene import Scene
 
@@ -49,6 +49,7 @@ class Assembly:
     parameter_sets: dict[str, params.ParameterSet] = field(default_factory=dict)
     initial: dict[str, dict[str, list[float]]] = field(default_factory=dict)
     omitted_parts: list[str] = field(default_factory=list)
+    monitors: list[LimitMonitor] = field(default_factory=list)
 
 
 def _finger_values(scene: Scene, name: str, pset: params.ParameterSet, tip_mass: float) -> dict[str, float]:
@@ -127,6 +128,7 @@ def assemble(scene: Scene) -> Assembly:
     rtol = float(scene.master["rtol"])
     integrator = str(scene.master["integrator"])
     omitted: list[str] = []
+    monitors: list[LimitMonitor] = []
 
     # fingers first: their initial poses place the mounted coils
     for name, part in scene.parts.items():
@@ -183,6 +185,7 @@ def assemble(scene: Scene) -> Assembly:
             )
         )
         fixed[(name, "voltage")] = np.array([part["voltage"]])
+        monitors.append(LimitMonitor(name, "temperature_margin", part["limit_policy"], "voltage"))
 
     for name, part in scene.parts.items():
         if part["type"] != "permanent_magnet":
@@ -259,7 +262,7 @@ def assemble(scene: Scene) -> Assembly:
         stop_time=float(scene.scene["stop_time"]),
         order=tuple(m["order"]),
     )
-    return Assembly(scene, units, connections, fixed, settings, fmus, psets, initial, omitted)
+    return Assembly(scene, units, connections, fixed, settings, fmus, psets, initial, omitted, monitors)
 
 
 def versions() -> dict[str, str]:
@@ -283,7 +286,11 @@ def versions() -> dict[str, str]:
 def simulate(assembly: Assembly, settings: MasterSettings | None = None) -> Result:
     """Run the master on an assembly; returns the master's :class:`~cosim.master.Result`."""
     master = Master(
-        assembly.units, assembly.connections, settings or assembly.settings, assembly.fixed_inputs
+        assembly.units,
+        assembly.connections,
+        settings or assembly.settings,
+        assembly.fixed_inputs,
+        assembly.monitors,
     )
     try:
         return master.run()

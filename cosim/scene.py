@@ -20,7 +20,7 @@ from typing import Any
 from cosim_models import SCENES_DIR, STANDARD_GRAVITY
 
 from .errors import InputError
-from .master import ALGORITHMS
+from .master import ALGORITHMS, LIMIT_POLICIES
 from .schema import Field, validate
 
 F = Field
@@ -54,6 +54,7 @@ PARTS: dict[str, dict[str, Field]] = {
         "voltage": F("quantity", "V"),
         "mount": F("str", required=False, default=""),
         "thermal": F("bool", required=False, default=True),
+        "limit_policy": F("str", choices=LIMIT_POLICIES, required=False, default="flag"),
     },
     "permanent_magnet": {
         **_COMMON,

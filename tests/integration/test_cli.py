@@ -154,3 +154,20 @@ def test_cli_run_writes_dataset_and_plot(tmp_path):
     assert proc.returncode == 0, proc.stderr
     assert out.exists() and out.with_suffix(".png").stat().st_size > 10_000
     assert "time to contact" in proc.stdout and "wall time" in proc.stdout
+
+
+@pytest.mark.slow
+def test_fmus_build_list_validate(capsys):
+    assert cli.main(["fmus", "build"]) == 0
+    built = capsys.readouterr().out
+    assert "finger8-" in built and "coil-" in built and "coil_isothermal-" in built
+    assert cli.main(["fmus", "list"]) == 0
+    assert "finger8" in capsys.readouterr().out
+    assert cli.main(["fmus", "validate"]) == 0
+    out = capsys.readouterr().out
+    assert "valid" in out and "problem" not in out
+
+
+def test_fmus_validate_missing_file(capsys):
+    assert cli.main(["fmus", "validate", "/nonexistent/x.fmu"]) == 2
+    assert "FMU not found" in capsys.readouterr().err
