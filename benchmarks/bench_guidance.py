@@ -425,7 +425,7 @@ def max_tip_diff(a: RunResult, b: RunResult, until: float = float("inf")) -> flo
 
 def _ms(t: float, signed: bool = False) -> str:
     if not np.isfinite(t):
-        return "no contact"
+        return "n/a (no contact)" if signed else "no contact"
     if signed:
         return f"{t * 1e3:+.3f} ms" if abs(t) >= 5e-7 else f"{t * 1e3:+.1e} ms"
     return f"{t * 1e3:.3f} ms"
@@ -442,7 +442,8 @@ def table(rows: list[tuple[str, RunResult]], master: RunResult, ref: RunResult, 
         if r is ref:
             diffs = ["–", "–", "–"]
         else:
-            before = min(r.contact_time, ref.contact_time)
+            contacts = [t for t in (r.contact_time, ref.contact_time) if np.isfinite(t)]
+            before = min(contacts, default=float("inf"))
             diffs = [
                 _ms(r.contact_time - ref.contact_time, signed=True),
                 f"{max_tip_diff(r, ref) * 1e3:.4f}",
@@ -579,7 +580,8 @@ def main(argv: list[str] | None = None) -> int:
         "FMUs, Jacobians not included. Jacobians: (1) and (2) CVODE's dense difference quotients "
         f"({plain.jacobians} in (2), not counted by the master); (3) {casadi.jacobians}. "
         f"The master's own `rhs_evaluations` statistic is {master.extra.get('master stat rhs_evaluations', '?')}: "
-        "it adds the magnetic unit's evaluations to the FMUs' (see the report).",
+        "it adds the magnetic unit's evaluations to the FMUs', and those accumulate over the runs of one "
+        "assembly (warm-up and repeats) because `CasadiUnit.initialize` does not reset its counters.",
         "",
         "contact_time: first time the coil–target gap reaches 0 on the macro-step grid "
         "(`cosim.results.contact_time`, linear interpolation), the same for all three runs. "
@@ -617,7 +619,9 @@ def main(argv: list[str] | None = None) -> int:
         f"Wall time of the simulation only, best of {args.repeat}.",
         "",
     ]
-    args.output.write_text("\n".join(header) + tab + "\n\n" + summary + "\n\n" + "\n".join(notes) + "\n")
+    args.output.write_text(
+        "\n".join(header) + "\n" + tab + "\n\n" + summary + "\n\n" + "\n".join(notes) + "\n"
+    )
     log(f"\nwritten {args.output}")
     return 0
 

@@ -49,7 +49,7 @@ INTEGRATORS = ("cvode", "radau")
 
 _SUFFIX = re.compile(r"^(.*)_([xyz])$")
 
-for _fn in ("CVodeGetNumRhsEvals", "CVodeGetNumSteps"):
+for _fn in ("CVodeGetNumRhsEvals", "CVodeGetNumSteps", "CVodeGetNumLinRhsEvals"):
     getattr(_cv.sundials_cvode, _fn).argtypes = [ctypes.c_void_p, ctypes.POINTER(ctypes.c_long)]
     getattr(_cv.sundials_cvode, _fn).restype = ctypes.c_int
 
@@ -318,6 +318,9 @@ class FmuModelExchangeUnit(Unit):
         n = ctypes.c_long()
         _cv.sundials_cvode.CVodeGetNumRhsEvals(self.solver.cvode_mem, ctypes.byref(n))
         self.stats.rhs_evaluations += int(n.value)
+        # difference-quotient Jacobian columns are right-hand sides too
+        _cv.sundials_cvode.CVodeGetNumLinRhsEvals(self.solver.cvode_mem, ctypes.byref(n))
+        self.stats.rhs_evaluations += int(n.value)
         _cv.sundials_cvode.CVodeGetNumSteps(self.solver.cvode_mem, ctypes.byref(n))
         self.stats.integrator_steps += int(n.value)
         self.stats.steps += 1
@@ -380,6 +383,7 @@ class CasadiUnit(Unit):
         self._dirty = True
 
     def initialize(self, t0: float) -> None:
+        self.stats = UnitStats()
         self._dirty = True
 
     def set_inputs(self, u: np.ndarray) -> None:

@@ -235,7 +235,11 @@ class Master:
         stats = {
             "macro_steps": done,
             "rejected_steps": 0,
-            "rhs_evaluations": sum(u.stats.rhs_evaluations for u in self.units.values()),
+            # right-hand sides of the integrated units, Jacobian difference quotients included
+            "rhs_evaluations": sum(u.stats.rhs_evaluations for u in self.units.values() if u.stateful),
+            "algebraic_evaluations": sum(
+                u.stats.rhs_evaluations for u in self.units.values() if not u.stateful
+            ),
             "integrator_steps": sum(u.stats.integrator_steps for u in self.units.values()),
         }
         result = Result(np.array(records_t), outputs, units, status, message, wall, stats)
