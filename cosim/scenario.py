@@ -14,6 +14,7 @@ Only the parts a scene lists are built and instantiated.  Part types:
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import platform
 from dataclasses import dataclass, field
@@ -50,6 +51,9 @@ class Assembly:
     initial: dict[str, dict[str, list[float]]] = field(default_factory=dict)
     omitted_parts: list[str] = field(default_factory=list)
     monitors: list[LimitMonitor] = field(default_factory=list)
+    blocks: dict[str, Any] = field(default_factory=dict)
+    """The CasADi :class:`~cosim_models.block.Block` of every FMU unit, with the scene's
+    parameter values (``p0``) and initial states (``x0``): the same equations as the FMU."""
 
 
 def _finger_values(scene: Scene, name: str, pset: params.ParameterSet, tip_mass: float) -> dict[str, float]:
@@ -129,6 +133,7 @@ def assemble(scene: Scene) -> Assembly:
     integrator = str(scene.master["integrator"])
     omitted: list[str] = []
     monitors: list[LimitMonitor] = []
+    blocks: dict[str, Any] = {}
 
     # fingers first: their initial poses place the mounted coils
     for name, part in scene.parts.items():
@@ -156,6 +161,7 @@ def assemble(scene: Scene) -> Assembly:
                 element_pose[c] = (tip, tip_axis)
         initial[name] = {"tip_position": tip.tolist(), "tip_axis": tip_axis.tolist()}
         fmus[name] = build.build(fmu_block)
+        blocks[name] = dataclasses.replace(block, x0=tuple(float(v) for v in x0))
         scene_params = dict(zip(block.names("params"), block.p0, strict=True))
         units.append(
             FmuModelExchangeUnit(
@@ -178,6 +184,7 @@ def assemble(scene: Scene) -> Assembly:
             omitted.append(f"{name}.thermal_state")
         block = coil_model.block(psets[name].values, thermal=part["thermal"])
         fmus[name] = build.build(coil_fmu_block(psets[name], part["thermal"]))
+        blocks[name] = block
         scene_params = dict(zip(block.names("params"), block.p0, strict=True))
         units.append(
             FmuModelExchangeUnit(
@@ -262,7 +269,9 @@ def assemble(scene: Scene) -> Assembly:
         stop_time=float(scene.scene["stop_time"]),
         order=tuple(m["order"]),
     )
-    return Assembly(scene, units, connections, fixed, settings, fmus, psets, initial, omitted, monitors)
+    return Assembly(
+        scene, units, connections, fixed, settings, fmus, psets, initial, omitted, monitors, blocks
+    )
 
 
 def versions() -> dict[str, str]:
