@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 from pathlib import Path
 from typing import Any
 
@@ -30,7 +31,14 @@ def run(
     ``attrs["status"] == "failed"`` and the diagnosis in ``attrs["message"]``.
     """
     sc = scene if isinstance(scene, scene_mod.Scene) else scene_mod.load(scene, overrides)
-    assembly = scenario.assemble(sc)
+    if sc.analysis is not None:
+        from . import analyses
+
+        ds = analyses.run(sc)
+        ds.attrs["versions"] = json.dumps(scenario.versions(), sort_keys=True)
+        ds.attrs["scene_overrides"] = json.dumps(overrides or {}, sort_keys=True)
+        return ds
+    assembly = scenario.assemble(sc, stop_time=stop_time)
     settings = assembly.settings
     if algorithm is not None:
         if algorithm not in ALGORITHMS:
@@ -63,6 +71,9 @@ def run(
         "parameter_values": {n: p.values for n, p in assembly.parameter_sets.items()},
         "initial_poses": assembly.initial,
         "omitted_parts": assembly.omitted_parts,
+        "omission_bounds": assembly.omission_bounds,
         "claim": sc.scene["claim"],
     }
-    return results.to_dataset(result, attrs, sc.report)
+    from . import outcomes
+
+    return outcomes.describe(assembly, results.to_dataset(result, attrs, sc.report))

@@ -43,7 +43,7 @@ def cmd_run(args: argparse.Namespace) -> int:
     name = ds.attrs["scene_name"]
     out = Path(args.out) if args.out else Path("out") / f"{name}.h5"
     results.write(ds, out)
-    png = plotting.plot_run(ds, out.with_suffix(".png")) if "gap" in ds else None
+    png = plotting.plot(ds, out.with_suffix(".png"))
     print(
         f"scene {name}: {ds.attrs['status']}" + (f" ({ds.attrs['message']})" if ds.attrs["message"] else "")
     )
@@ -52,10 +52,16 @@ def cmd_run(args: argparse.Namespace) -> int:
         print(f"  final gap           {_fmt(float(ds['final_gap']), 'mm', 1e3)}")
         print(f"  peak coil temp.     {_fmt(float(ds['peak_coil_temperature']) - 273.15, 'degC')}")
         print(f"  min. temp. margin   {_fmt(float(ds['min_temperature_margin']), 'K')}")
-    print(f"  wall time           {ds.attrs['wall_time']:.3g} s")
-    print(
-        f"  macro steps         {ds.attrs['macro_steps']} x {ds.attrs['macro_step'] * 1e3:g} ms ({ds.attrs['algorithm']})"
-    )
+    if ds.attrs.get("claim"):
+        print(f"  paper's claim       {ds.attrs['claim']}")
+    for line in str(ds.attrs.get("outcome", "")).splitlines():
+        print(f"  outcome             {line}")
+    if "wall_time" in ds.attrs:
+        print(f"  wall time           {ds.attrs['wall_time']:.3g} s")
+        steps = ds.attrs["macro_steps"]
+        print(
+            f"  macro steps         {steps} x {ds.attrs['macro_step'] * 1e3:g} ms ({ds.attrs['algorithm']})"
+        )
     print(f"  dataset             {out}")
     if png:
         print(f"  plot                {png}")

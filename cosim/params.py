@@ -60,7 +60,13 @@ FINGER = {
     "d_lat": F("quantity", "N.m.s/rad", "nonnegative"),
     "bend_per_pressure": F("quantity", "rad/Pa", ""),
 }
-SCHEMAS = {"coil": COIL, "permanent_magnet": MAGNET, "finger": FINGER}
+PLATE = {
+    "mass": F("quantity", "kg", "positive"),
+    "thickness": F("quantity", "m", "positive"),
+    "table_stiffness": F("quantity", "N/m", "positive"),
+    "table_damping": F("quantity", "N.s/m", "nonnegative"),
+}
+SCHEMAS = {"coil": COIL, "permanent_magnet": MAGNET, "finger": FINGER, "plate": PLATE}
 
 
 @dataclass

@@ -56,41 +56,79 @@ def _var(data: np.ndarray, unit: str, long_name: str) -> tuple[tuple[str, ...], 
     return ("time", f"n{data.shape[1]}"), data, {"units": unit, "long_name": long_name}
 
 
-def to_dataset(result: Result, attrs: dict[str, Any], report: dict[str, Any] | None) -> xr.Dataset:
-    """Build the run dataset from a master result, run attributes and the scene's report section."""
-    data_vars: dict[str, Any] = {}
-    for key, values in result.outputs.items():
-        unit, port = key.split(".", 1)
-        data_vars[f"{unit}__{port}"] = _var(values, result.units[key], f"{unit} output {port}")
-    scalars: dict[str, tuple[float, str, str]] = {}
-    if report is not None:
+def _report(
+    result: Result,
+    report: dict[str, Any],
+    data_vars: dict[str, Any],
+    scalars: dict[str, tuple[Any, str, str]],
+) -> None:
+    """The contract variables and summary metrics a scene's ``[report]`` asks for."""
+    out, units = result.outputs, result.units
+    for name, key in (("tip_position", report["tip"]), ("magnetic_force", report["force"])):
+        if key:
+            data_vars[name] = _var(out[key], units[key], LONG_NAMES[name])
+    if report["contact_pair"]:
         a, b = report["contact_pair"]
-        mag = next(k.split(".")[0] for k in result.outputs if k.endswith(f".gap_{a}_{b}"))
-        gap = result.outputs[f"{mag}.gap_{a}_{b}"][:, 0]
-        coil = report["coil"]
-        contract = {
-            "tip_position": report["tip"],
-            "gap": f"{mag}.gap_{a}_{b}",
-            "coil_current": f"{coil}.current",
-            "coil_temperature": f"{coil}.temperature",
-            "magnetic_force": report["force"],
-        }
-        for name, key in contract.items():
-            data_vars[name] = _var(result.outputs[key], result.units[key], LONG_NAMES[name])
-        T = result.outputs[f"{coil}.temperature"][:, 0]
-        margin = result.outputs[f"{coil}.temperature_margin"][:, 0]
-        scalars["contact_time"] = (
-            contact_time(result.time, gap),
-            "s",
-            "first time the gap reaches zero (NaN: no contact)",
-        )
+        key = next(k for k in out if k.endswith(f".gap_{a}_{b}") or k.endswith(f".gap_{b}_{a}"))
+        gap = out[key][:, 0]
+        data_vars["gap"] = _var(out[key], units[key], LONG_NAMES["gap"])
+        ct = contact_time(result.time, gap)
+        scalars["contact_time"] = (ct, "s", "first time the gap reaches zero (NaN: no contact)")
         scalars["final_gap"] = (float(gap[-1]), "m", "gap at the end of the run")
+    if report["coil"]:
+        coil = report["coil"]
+        for name in ("coil_current", "coil_temperature"):
+            key = f"{coil}.{name.removeprefix('coil_')}"
+            data_vars[name] = _var(out[key], units[key], LONG_NAMES[name])
+        T = out[f"{coil}.temperature"][:, 0]
+        margin = out[f"{coil}.temperature_margin"][:, 0]
         scalars["peak_coil_temperature"] = (float(T.max()), "K", "highest winding temperature")
         scalars["min_temperature_margin"] = (
             float(margin.min()),
             "K",
             "smallest T_limit - T (negative: limit violated)",
         )
+    if report["tips"]:
+        a, b = report["tips"]
+        pa, pb = out[f"{a}.tip_position"], out[f"{b}.tip_position"]
+        for name, p in ((a, pa), (b, pb)):
+            data_vars[f"{name}_tip_position"] = _var(p, "m", f"{name} fingertip element position")
+        dist = np.linalg.norm(pb - pa, axis=1)
+        data_vars["tip_distance"] = (
+            ("time",),
+            dist,
+            {"units": "m", "long_name": "distance between the fingertip elements"},
+        )
+        scalars["initial_tip_distance"] = (float(dist[0]), "m", "tip distance at the start")
+        scalars["final_tip_distance"] = (float(dist[-1]), "m", "tip distance at the end of the run")
+    if report["plate"]:
+        plate = report["plate"]
+        height = out[f"{plate}.height"][:, 0]
+        data_vars["plate_height"] = (
+            ("time",),
+            height,
+            {"units": "m", "long_name": "plate bottom above the table"},
+        )
+        data_vars["table_force"] = _var(
+            out[f"{plate}.table_force"], "N", "normal force of the table on the plate"
+        )
+        lifted = bool(np.max(height) > LIFT_HEIGHT)
+        scalars["lift"] = (lifted, "1", f"the plate rose more than {LIFT_HEIGHT * 1e3:g} mm off the table")
+
+
+LIFT_HEIGHT = 1e-3
+"""A plate counts as lifted when it rises this far [m] off the table."""
+
+
+def to_dataset(result: Result, attrs: dict[str, Any], report: dict[str, Any] | None) -> xr.Dataset:
+    """Build the run dataset from a master result, run attributes and the scene's report section."""
+    data_vars: dict[str, Any] = {}
+    for key, values in result.outputs.items():
+        unit, port = key.split(".", 1)
+        data_vars[f"{unit}__{port}"] = _var(values, result.units[key], f"{unit} output {port}")
+    scalars: dict[str, tuple[Any, str, str]] = {}
+    if report is not None:
+        _report(result, report, data_vars, scalars)
     for name, (value, unit, long_name) in scalars.items():
         data_vars[name] = ((), value, {"units": unit, "long_name": long_name})
     ds = xr.Dataset(

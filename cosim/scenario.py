@@ -15,7 +15,6 @@ Only the parts a scene lists are built and instantiated.  Part types:
 from __future__ import annotations
 
 import dataclasses
-import json
 import platform
 from dataclasses import dataclass, field
 from typing import Any
@@ -25,13 +24,14 @@ import numpy as np
 from cosim_models import STANDARD_GRAVITY
 from cosim_models import coil as coil_model
 from cosim_models import finger as finger_model
+from cosim_models import plate as plate_model
 from cosim_models.magnetics import cylinder_volume, permanent_magnet_moment
 
 from . import build, params
 from .adapters import ConstantUnit, FmuModelExchangeUnit, Unit, ports_from
 from .build import CASADI_VERSION
 from .errors import CosimError, InputError
-from .magnetic_block import Element, magnetics_unit
+from .magnetic_block import Element, Law, magnetics_unit
 from .master import Connection, LimitMonitor, Master, MasterSettings, Result
 from .quantities import compatible
 from .scene import Scene
@@ -50,6 +50,7 @@ class Assembly:
     parameter_sets: dict[str, params.ParameterSet] = field(default_factory=dict)
     initial: dict[str, dict[str, list[float]]] = field(default_factory=dict)
     omitted_parts: list[str] = field(default_factory=list)
+    omission_bounds: dict[str, dict[str, Any]] = field(default_factory=dict)
     monitors: list[LimitMonitor] = field(default_factory=list)
     blocks: dict[str, Any] = field(default_factory=dict)
     """The CasADi :class:`~cosim_models.block.Block` of every FMU unit, with the scene's
@@ -116,161 +117,322 @@ def finger_equilibrium(block: Any, n: int, pressure: float) -> np.ndarray:
     return np.concatenate([q0, np.zeros(2 * n)])
 
 
-def assemble(scene: Scene) -> Assembly:
-    src = scene.source
-    psets: dict[str, params.ParameterSet] = {}
-    for name, part in scene.parts.items():
-        if part["type"] in params.SCHEMAS:
-            psets[name] = params.load(
-                part["parameters"], part["type"], src, f"parts.{name}.parameters", overrides=part["params"]
-            )
-    units: list[Unit] = []
-    fmus: dict[str, build.BuiltFMU] = {}
-    fixed: dict[tuple[str, str], np.ndarray] = {}
-    initial: dict[str, dict[str, list[float]]] = {}
-    element_pose: dict[str, tuple[np.ndarray, np.ndarray]] = {}
-    rtol = float(scene.master["rtol"])
-    integrator = str(scene.master["integrator"])
-    omitted: list[str] = []
-    monitors: list[LimitMonitor] = []
-    blocks: dict[str, Any] = {}
+def _unit_vector(source: str, key: str, raw: Any) -> np.ndarray:
+    vec = np.asarray(raw, dtype=float)
+    norm = float(np.linalg.norm(vec))
+    if norm == 0.0:
+        raise InputError(source, key, "expected a non-zero axis vector")
+    return vec / norm
 
-    # fingers first: their initial poses place the mounted coils
-    for name, part in scene.parts.items():
-        if part["type"] != "finger":
-            continue
-        pset = psets[name]
-        n = int(round(pset.values["segments"]))
-        tip_mass = sum(
-            psets[c].values["mass"]
-            for c, cp in scene.parts.items()
-            if cp["type"] == "coil" and cp["mount"] == name
-        )
-        block = finger_model.block(_finger_values(scene, name, pset, tip_mass), n)
-        fmu_block = finger_fmu_block(pset)
-        x0 = (
-            finger_equilibrium(block, n, part["pressure"])
-            if part["initial"] == "equilibrium"
-            else np.zeros(4 * n)
-        )
-        _, y0 = block.function(x0, ca.DM([part["pressure"], 0, 0, 0, 0, 0, 0]), ca.DM(block.p0))
-        y0 = np.asarray(y0).reshape(-1)
-        tip, tip_axis = y0[0:3], y0[3:6]
-        for c, cp in scene.parts.items():
-            if cp["type"] == "coil" and cp["mount"] == name:
-                element_pose[c] = (tip, tip_axis)
-        initial[name] = {"tip_position": tip.tolist(), "tip_axis": tip_axis.tolist()}
-        fmus[name] = build.build(fmu_block)
-        blocks[name] = dataclasses.replace(block, x0=tuple(float(v) for v in x0))
+
+def thermal_drift_bound(values: dict[str, float], voltage: float, duration: float) -> tuple[float, float]:
+    """Upper bounds on the winding temperature rise [K] and the relative resistance drift [1].
+
+    Joule power never exceeds ``P_max = V² / R(T_amb)`` (R grows with T and T
+    never falls below T_amb when heating starts from it), so the rise over
+    ``duration`` is at most ``min(P_max t / C_th, P_max R_th)`` (adiabatic, or
+    the steady state), and ``ΔR/R ≤ α ΔT / (1 + α (T_amb - 293.15 K))``.
+    """
+    r_amb = coil_model.resistance(values["T_amb"], values["R20"], values["alpha"])
+    p_max = voltage**2 / r_amb
+    rise = min(p_max * duration / values["C_th"], p_max * values["R_th"])
+    drift = values["alpha"] * rise / (1.0 + values["alpha"] * (values["T_amb"] - 293.15))
+    return rise, drift
+
+
+class _Builder:
+    """Turns a validated scene into an :class:`Assembly`, part type by part type."""
+
+    def __init__(self, scene: Scene, stop_time: float | None) -> None:
+        self.scene = scene
+        self.src = scene.source
+        self.stop_time = float(stop_time if stop_time is not None else scene.scene["stop_time"])
+        self.psets: dict[str, params.ParameterSet] = {}
+        for name, part in scene.parts.items():
+            if part["type"] in params.SCHEMAS:
+                self.psets[name] = params.load(
+                    part["parameters"],
+                    part["type"],
+                    self.src,
+                    f"parts.{name}.parameters",
+                    overrides=part["params"],
+                )
+        self.units: list[Unit] = []
+        self.fmus: dict[str, build.BuiltFMU] = {}
+        self.blocks: dict[str, Any] = {}
+        self.fixed: dict[tuple[str, str], np.ndarray] = {}
+        self.initial: dict[str, dict[str, list[float]]] = {}
+        self.pose: dict[str, tuple[np.ndarray, np.ndarray]] = {}  # element -> initial (position, axis)
+        self.fixed_pose: set[str] = set()  # coils that do not move
+        self.omitted: list[str] = []
+        self.bounds: dict[str, dict[str, Any]] = {}
+        self.monitors: list[LimitMonitor] = []
+        m = scene.master or {}
+        self.rtol = float(m.get("rtol", 1e-6))
+        self.integrator = str(m.get("integrator", "cvode"))
+
+    def of_type(self, kind: str) -> list[tuple[str, dict[str, Any]]]:
+        return [(n, p) for n, p in self.scene.parts.items() if p["type"] == kind]
+
+    def fmu_unit(self, name: str, block: Any, fmu_block: Any, x0: np.ndarray | None = None) -> None:
+        self.fmus[name] = build.build(fmu_block)
+        if x0 is not None:
+            block = dataclasses.replace(block, x0=tuple(float(v) for v in x0))
+        self.blocks[name] = block
         scene_params = dict(zip(block.names("params"), block.p0, strict=True))
-        units.append(
+        self.units.append(
             FmuModelExchangeUnit(
                 name,
-                fmus[name].path,
+                self.fmus[name].path,
                 parameters=scene_params,
-                initial_states=x0,
-                rtol=rtol,
-                integrator=integrator,
+                initial_states=None if x0 is None else np.asarray(x0),
+                rtol=self.rtol,
+                integrator=self.integrator,
             )
         )
-        fixed[(name, "pressure")] = np.array([part["pressure"]])
 
-    for name, part in scene.parts.items():
-        if part["type"] != "coil":
-            continue
-        if part["mount"] and scene.parts[part["mount"]]["type"] != "finger":
-            raise InputError(src, f"parts.{name}.mount", "expected the name of a finger part")
-        if not part["thermal"]:
-            omitted.append(f"{name}.thermal_state")
-        block = coil_model.block(psets[name].values, thermal=part["thermal"])
-        fmus[name] = build.build(coil_fmu_block(psets[name], part["thermal"]))
-        blocks[name] = block
-        scene_params = dict(zip(block.names("params"), block.p0, strict=True))
-        units.append(
-            FmuModelExchangeUnit(
-                name, fmus[name].path, parameters=scene_params, rtol=rtol, integrator=integrator
+    def fingers(self) -> None:
+        for name, part in self.of_type("finger"):
+            pset = self.psets[name]
+            n = int(round(pset.values["segments"]))
+            mounted = [
+                c for c, cp in self.scene.parts.items() if cp["type"] == "coil" and cp["mount"] == name
+            ]
+            tip_mass = sum(self.psets[c].values["mass"] for c in mounted)
+            block = finger_model.block(_finger_values(self.scene, name, pset, tip_mass), n)
+            if part["initial"] == "equilibrium":
+                x0 = finger_equilibrium(block, n, part["pressure"])
+            else:
+                x0 = np.zeros(4 * n)
+            _, y0 = block.function(x0, ca.DM([part["pressure"], 0, 0, 0, 0, 0, 0]), ca.DM(block.p0))
+            y0 = np.asarray(y0).reshape(-1)
+            tip, tip_axis = y0[0:3], y0[3:6]
+            for c in mounted:
+                self.pose[c] = (tip, tip_axis)
+            self.initial[name] = {"tip_position": tip.tolist(), "tip_axis": tip_axis.tolist()}
+            self.fmu_unit(name, block, finger_fmu_block(pset), x0)
+            self.fixed[(name, "pressure")] = np.array([part["pressure"]])
+
+    def _thermal(self, name: str, part: dict[str, Any]) -> bool:
+        """Keep the coil's thermal state?  Decided from the drift bound (DESIGN §4)."""
+        request = part["thermal"]
+        key = f"parts.{name}.thermal"
+        if request not in (True, False, "auto"):
+            raise InputError(self.src, key, f'expected true, false or "auto", got {request!r}')
+        rise, drift = thermal_drift_bound(self.psets[name].values, abs(part["voltage"]), self.stop_time)
+        tol = float(part["drift_tolerance"])
+        record: dict[str, Any] = {
+            "temperature_rise_bound_K": rise,
+            "resistance_drift_bound": drift,
+            "drift_tolerance": tol,
+            "duration_s": self.stop_time,
+        }
+        if request is True:
+            record["decision"] = "kept (thermal = true)"
+            keep = True
+        elif drift <= tol:
+            record["decision"] = "omitted: resistance drift bound below drift_tolerance"
+            keep = False
+        elif request is False:
+            raise InputError(
+                self.src,
+                key,
+                f"cannot omit the thermal state: over {self.stop_time:g} s the resistance may drift by up to "
+                f"{drift:.3g} (temperature rise up to {rise:.3g} K), above drift_tolerance {tol:g}",
             )
-        )
-        fixed[(name, "voltage")] = np.array([part["voltage"]])
-        monitors.append(LimitMonitor(name, "temperature_margin", part["limit_policy"], "voltage"))
-
-    for name, part in scene.parts.items():
-        if part["type"] != "permanent_magnet":
-            continue
-        pv = psets[name].values
-        if part["position"] is not None:
-            pos = np.asarray(part["position"], dtype=float)
-            axis = None
-        elif part["offset_from"] and part["offset"] is not None:
-            ref = part["offset_from"]
-            if ref not in element_pose:
-                raise InputError(
-                    src,
-                    f"parts.{name}.offset_from",
-                    f"'{ref}' has no initial pose (a coil mounted on a finger, or a placed magnet)",
-                )
-            pos = element_pose[ref][0] + np.asarray(part["offset"], dtype=float)
-            axis = element_pose[ref][1]
         else:
-            raise InputError(src, f"parts.{name}", "expected 'position', or 'offset_from' with 'offset'")
-        if part["axis"] is not None:
-            axis = np.asarray(part["axis"], dtype=float)
-        if axis is None or float(np.linalg.norm(axis)) == 0:
-            raise InputError(src, f"parts.{name}.axis", "expected a non-zero axis vector")
-        axis = axis / np.linalg.norm(axis)
-        moment = permanent_magnet_moment(pv["remanence"], cylinder_volume(pv["diameter"], pv["height"]))
-        element_pose[name] = (pos, axis)
-        initial[name] = {"position": pos.tolist(), "axis": axis.tolist(), "moment": [moment]}
-        ports = ports_from(
-            [("position", 3, "m"), ("axis", 3, "1"), ("velocity", 3, "m/s"), ("moment", 1, "A.m2")]
-        )
-        units.append(ConstantUnit(name, ports, np.concatenate([pos, axis, np.zeros(3), [moment]])))
+            record["decision"] = f"kept: resistance drift bound {drift:.3g} above drift_tolerance {tol:g}"
+            keep = True
+        self.bounds[f"{name}.thermal_state"] = record
+        if not keep:
+            self.omitted.append(f"{name}.thermal_state")
+        return keep
 
-    for name, part in scene.parts.items():
-        if part["type"] != "magnetics":
-            continue
-        elements = [Element(e, psets[e].values["contact_radius"]) for e in part["elements"]]
-        units.append(magnetics_unit(name, elements, part["contact_stiffness"], part["contact_damping"]))
+    def coils(self) -> None:
+        for name, part in self.of_type("coil"):
+            if part["mount"]:
+                if self.scene.parts[part["mount"]]["type"] != "finger":
+                    raise InputError(self.src, f"parts.{name}.mount", "expected the name of a finger part")
+            elif part["position"] is not None:
+                axis = _unit_vector(
+                    self.src, f"parts.{name}.axis", part["axis"] if part["axis"] is not None else [0, 0, 0]
+                )
+                self.pose[name] = (np.asarray(part["position"], dtype=float), axis)
+                self.fixed_pose.add(name)
+                self.initial[name] = {"position": list(part["position"]), "axis": axis.tolist()}
+            thermal = self._thermal(name, part)
+            block = coil_model.block(self.psets[name].values, thermal=thermal)
+            self.fmu_unit(name, block, coil_fmu_block(self.psets[name], thermal))
+            self.fixed[(name, "voltage")] = np.array([part["voltage"]])
+            self.monitors.append(LimitMonitor(name, "temperature_margin", part["limit_policy"], "voltage"))
 
-    by_name = {u.name: u for u in units}
-    connections = []
-    for k, (su, sp, du, dp) in enumerate(scene.connections):
-        key = f"connections[{k}]"
-        src_unit, dst_unit = by_name[su], by_name[du]
-        if sp not in src_unit.outputs_:
-            raise InputError(
-                src, f"{key}.from", f"'{su}' has no output '{sp}' (outputs: {', '.join(src_unit.outputs_)})"
+    def plates(self) -> None:
+        for name, part in self.of_type("plate"):
+            coil, magnet = part["below"], part["magnet"]
+            if self.scene.parts[coil]["type"] != "coil" or coil not in self.fixed_pose:
+                raise InputError(
+                    self.src, f"parts.{name}.below", "expected a coil part with a fixed position"
+                )
+            if self.scene.parts[magnet]["type"] != "permanent_magnet":
+                raise InputError(self.src, f"parts.{name}.magnet", "expected a permanent_magnet part")
+            coil_pos, _ = self.pose[coil]
+            mv = self.psets[magnet].values
+            pv = self.psets[name].values
+            magnet_top = coil_pos[2] - self.psets[coil].values["contact_radius"] - part["gap"]
+            table_z = magnet_top - mv["height"] - pv["thickness"]
+            values = dict(pv)
+            values.update(
+                magnet_height=mv["height"],
+                x=float(coil_pos[0]),
+                y=float(coil_pos[1]),
+                table_z=table_z,
+                gravity_z=float(self.scene.scene["gravity"][2]),
             )
-        if dp not in dst_unit.inputs:
-            raise InputError(
-                src,
-                f"{key}.to",
-                f"'{du}' has no input '{dp}' (inputs: {', '.join(dst_unit.inputs) or 'none'})",
+            block = plate_model.block(values)
+            neutral = dict(_file_values(self.psets[name]))
+            neutral.update(magnet_height=mv["height"], x=0.0, y=0.0, table_z=0.0, gravity_z=-STANDARD_GRAVITY)
+            self.fmu_unit(name, block, plate_model.block(neutral), np.asarray(block.x0))
+            centre = np.array([coil_pos[0], coil_pos[1], block.x0[0] + pv["thickness"] + 0.5 * mv["height"]])
+            self.initial[name] = {"table_z": [table_z], "magnet_position": centre.tolist()}
+            self.pose[magnet] = (centre, np.zeros(3))
+
+    def magnets(self) -> None:
+        for name, part in self.of_type("permanent_magnet"):
+            pv = self.psets[name].values
+            key = f"parts.{name}"
+            axis: np.ndarray | None = None
+            if part["mount"]:
+                if name not in self.pose:
+                    raise InputError(
+                        self.src, f"{key}.mount", "expected a plate part that carries this magnet"
+                    )
+                pos = self.pose[name][0]
+            elif part["position"] is not None:
+                pos = np.asarray(part["position"], dtype=float)
+            elif part["offset_from"] and part["offset"] is not None:
+                ref = part["offset_from"]
+                if ref not in self.pose:
+                    raise InputError(
+                        self.src,
+                        f"{key}.offset_from",
+                        f"'{ref}' has no initial pose (a coil on a finger, or a placed element)",
+                    )
+                pos = self.pose[ref][0] + np.asarray(part["offset"], dtype=float)
+                axis = self.pose[ref][1]
+            else:
+                raise InputError(
+                    self.src, key, "expected 'position', 'mount', or 'offset_from' with 'offset'"
+                )
+            if part["axis"] is not None:
+                axis = np.asarray(part["axis"], dtype=float)
+            axis = _unit_vector(self.src, f"{key}.axis", axis if axis is not None else [0, 0, 0])
+            moment = permanent_magnet_moment(pv["remanence"], cylinder_volume(pv["diameter"], pv["height"]))
+            self.pose[name] = (pos, axis)
+            self.initial[name] = {"position": pos.tolist(), "axis": axis.tolist(), "moment": [moment]}
+            ports = ports_from(
+                [("position", 3, "m"), ("axis", 3, "1"), ("velocity", 3, "m/s"), ("moment", 1, "A.m2")]
             )
-        a, b = src_unit.outputs_[sp], dst_unit.inputs[dp]
-        if a.size != b.size:
-            raise InputError(
-                src, key, f"size mismatch: {su}.{sp} has {a.size} values, {du}.{dp} expects {b.size}"
-            )
-        if not compatible(a.unit, b.unit):
-            raise InputError(
-                src, key, f"unit mismatch: {su}.{sp} is [{a.unit}], {du}.{dp} expects [{b.unit}]"
-            )
-        connections.append(Connection(su, sp, du, dp))
-    connected = {(c.dst_unit, c.dst_port) for c in connections}
-    for unit in units:
-        for port in unit.inputs:
-            if (unit.name, port) not in connected and (unit.name, port) not in fixed:
-                raise InputError(src, "connections", f"input {unit.name}.{port} is not connected")
+            self.units.append(ConstantUnit(name, ports, np.concatenate([pos, axis, np.zeros(3), [moment]])))
+
+    def magnetics(self) -> None:
+        for name, part in self.of_type("magnetics"):
+            elements = [
+                Element(
+                    e,
+                    self.psets[e].values["contact_radius"],
+                    self.psets[e].values["turns"] if self.scene.parts[e]["type"] == "coil" else 0.0,
+                )
+                for e in part["elements"]
+            ]
+            law = Law(part["law"], part["gap_area"], part["min_gap"])
+            try:
+                self.units.append(
+                    magnetics_unit(name, elements, part["contact_stiffness"], part["contact_damping"], law)
+                )
+            except CosimError as exc:
+                raise InputError(self.src, f"parts.{name}.law", str(exc)) from None
+            for e in part["elements"]:
+                if e in self.fixed_pose:  # a fixed coil gives its pose to the block directly
+                    pos, axis = self.pose[e]
+                    self.fixed[(name, f"{e}_position")] = pos
+                    self.fixed[(name, f"{e}_axis")] = axis
+                    self.fixed[(name, f"{e}_velocity")] = np.zeros(3)
+
+    def connections(self) -> list[Connection]:
+        by_name = {u.name: u for u in self.units}
+        out = []
+        for k, (su, sp, du, dp) in enumerate(self.scene.connections):
+            key = f"connections[{k}]"
+            src_unit, dst_unit = by_name[su], by_name[du]
+            if sp not in src_unit.outputs_:
+                raise InputError(
+                    self.src,
+                    f"{key}.from",
+                    f"'{su}' has no output '{sp}' (outputs: {', '.join(src_unit.outputs_)})",
+                )
+            if dp not in dst_unit.inputs:
+                raise InputError(
+                    self.src,
+                    f"{key}.to",
+                    f"'{du}' has no input '{dp}' (inputs: {', '.join(dst_unit.inputs) or 'none'})",
+                )
+            a, b = src_unit.outputs_[sp], dst_unit.inputs[dp]
+            if a.size != b.size:
+                raise InputError(
+                    self.src, key, f"size mismatch: {su}.{sp} has {a.size} values, {du}.{dp} expects {b.size}"
+                )
+            if not compatible(a.unit, b.unit):
+                raise InputError(
+                    self.src, key, f"unit mismatch: {su}.{sp} is [{a.unit}], {du}.{dp} expects [{b.unit}]"
+                )
+            if (du, dp) in self.fixed:
+                raise InputError(
+                    self.src, f"{key}.to", f"{du}.{dp} is already set by the scene (fixed pose or setting)"
+                )
+            out.append(Connection(su, sp, du, dp))
+        connected = {(c.dst_unit, c.dst_port) for c in out}
+        for unit in self.units:
+            for port in unit.inputs:
+                if (unit.name, port) not in connected and (unit.name, port) not in self.fixed:
+                    raise InputError(self.src, "connections", f"input {unit.name}.{port} is not connected")
+        return out
+
+
+def assemble(scene: Scene, stop_time: float | None = None) -> Assembly:
+    """Build the units and connections of ``scene`` (only the parts it lists).
+
+    ``stop_time`` [s] overrides the scene's; it matters here because the
+    thermal-state omission bound depends on the run's duration.
+    """
+    if scene.master is None:
+        raise CosimError(f"{scene.source}: scene '{scene.name}' is an analysis, not a co-simulation")
+    b = _Builder(scene, stop_time)
+    b.fingers()
+    b.coils()
+    b.plates()
+    b.magnets()
+    b.magnetics()
+    connections = b.connections()
     m = scene.master
     settings = MasterSettings(
         algorithm=m["algorithm"],
         step=float(m["step"]),
-        stop_time=float(scene.scene["stop_time"]),
+        stop_time=b.stop_time,
         order=tuple(m["order"]),
     )
     return Assembly(
-        scene, units, connections, fixed, settings, fmus, psets, initial, omitted, monitors, blocks
+        scene,
+        b.units,
+        connections,
+        b.fixed,
+        settings,
+        b.fmus,
+        b.psets,
+        b.initial,
+        b.omitted,
+        b.bounds,
+        b.monitors,
+        b.blocks,
     )
 
 
@@ -305,7 +467,3 @@ def simulate(assembly: Assembly, settings: MasterSettings | None = None) -> Resu
         return master.run()
     finally:
         master.close()
-
-
-def dump_json(obj: Any) -> str:
-    return json.dumps(obj, sort_keys=True)

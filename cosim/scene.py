@@ -53,36 +53,78 @@ PARTS: dict[str, dict[str, Field]] = {
         **_COMMON,
         "voltage": F("quantity", "V"),
         "mount": F("str", required=False, default=""),
-        "thermal": F("bool", required=False, default=True),
+        "position": F("vector", "m", required=False),
+        "axis": F("vector", "1", required=False),
+        "thermal": F("any", required=False, default=True, doc='true, false or "auto"'),
+        "drift_tolerance": F("float", check="positive", required=False, default=1e-3),
         "limit_policy": F("str", choices=LIMIT_POLICIES, required=False, default="flag"),
     },
     "permanent_magnet": {
         **_COMMON,
         "position": F("vector", "m", required=False),
+        "mount": F("str", required=False, default=""),
         "offset_from": F("str", required=False, default=""),
         "offset": F("vector", "m", required=False),
         "axis": F("vector", "1", required=False),
     },
+    "plate": {
+        **_COMMON,
+        "magnet": F("str", doc="the permanent_magnet part it carries"),
+        "below": F("str", doc="the coil part above it"),
+        "gap": F("quantity", "m", "nonnegative", doc="initial gap, coil pole face to magnet top"),
+    },
     "magnetics": {
         "type": F("str"),
-        "law": F("str", choices=("dipole",), required=False, default="dipole"),
+        "law": F("str", choices=("dipole", "ucore"), required=False, default="dipole"),
+        "gap_area": F("quantity", "m2", "positive", required=False, default=1e-4),
+        "min_gap": F("quantity", "m", "positive", required=False, default=5e-4),
         "elements": F("list"),
         "contact_stiffness": F("quantity", "N/m", "positive"),
         "contact_damping": F("quantity", "N.s/m", "nonnegative"),
     },
 }
 REPORT = {
-    "contact_pair": F("list"),
-    "tip": F("str"),
-    "force": F("str"),
-    "coil": F("str"),
+    "contact_pair": F("list", required=False, default=[]),
+    "tip": F("str", required=False, default=""),
+    "force": F("str", required=False, default=""),
+    "coil": F("str", required=False, default=""),
+    "tips": F("list", required=False, default=[], doc="two finger parts: tip_distance"),
+    "plate": F("str", required=False, default="", doc="the plate part: lift"),
+}
+ANALYSES: dict[str, dict[str, Field]] = {
+    # paper eq. 1, Fig. 1: sequential funnels of a free dipole near a fixed one
+    "funnel": {
+        "type": F("str"),
+        "fixed": F("str", doc="parameter set of the fixed permanent magnet"),
+        "free": F("str", doc="parameter set of the free permanent magnet"),
+        "fixed_axis": F("vector", "1", required=False, default=[0.0, 0.0, 1.0]),
+        "free_orientation": F("str", choices=("aligned", "fixed"), required=False, default="aligned"),
+        "free_axis": F("vector", "1", required=False, default=[0.0, 0.0, 1.0]),
+        "start": F("vector", "m", doc="initial offset of the free dipole from the fixed one"),
+        "radius": F("quantity", "m", "positive", doc="neighbourhood radius"),
+        "rings": F("int", check="positive", required=False, default=8),
+        "directions": F("int", check="positive", required=False, default=36),
+        "plane": F("str", choices=("xy", "xz", "yz"), required=False, default="xz"),
+        "max_steps": F("int", check="positive", required=False, default=200),
+    },
+    # paper Fig. 6: two fingertip coils holding a thin object of relative permeability 1
+    "thin_object": {
+        "type": F("str"),
+        "coil": F("str", doc="parameter set of both fingertip coils"),
+        "voltage": F("quantity", "V"),
+        "thickness": F("vector", "m", size=2, doc="[min, max] thickness range"),
+        "points": F("int", check="positive", required=False, default=101),
+        "object_mass": F("quantity", "kg", "positive"),
+        "friction": F("float", check="positive", doc="friction coefficient fingertip-object"),
+    },
 }
 TOP = {
     "scene": F("table"),
-    "master": F("table"),
-    "parts": F("table"),
-    "connections": F("table"),
+    "master": F("table", required=False, default=None),
+    "parts": F("table", required=False, default=None),
+    "connections": F("table", required=False, default=None),
     "report": F("table", required=False, default=None),
+    "analysis": F("table", required=False, default=None),
 }
 
 
@@ -94,10 +136,12 @@ class Scene:
     text: str
     raw: dict[str, Any]
     scene: dict[str, Any]
-    master: dict[str, Any]
+    master: dict[str, Any] | None
     parts: dict[str, dict[str, Any]]
     connections: list[tuple[str, str, str, str]]
     report: dict[str, Any] | None
+    analysis: dict[str, Any] | None = None
+    """For analysis scenes (funnel, thin_object): no parts, no master."""
 
     @property
     def name(self) -> str:
@@ -190,6 +234,22 @@ def load(name_or_path: str | Path, overrides: dict[str, Any] | None = None) -> S
 def from_dict(raw: dict[str, Any], source: str, text: str = "") -> Scene:
     top = validate(source, "", raw, TOP)
     scene = validate(source, "scene", top["scene"], SCENE)
+    if top["analysis"] is not None:
+        for key in ("master", "parts", "connections", "report"):
+            if top[key] is not None:
+                raise InputError(source, key, "an analysis scene has no master, parts, connections or report")
+        kind = top["analysis"].get("type") if isinstance(top["analysis"], dict) else None
+        if kind not in ANALYSES:
+            raise InputError(
+                source, "analysis.type", f"unknown analysis {kind!r} (known: {', '.join(ANALYSES)})"
+            )
+        analysis = validate(source, "analysis", top["analysis"], ANALYSES[kind])
+        return Scene(source, text, raw, scene, None, {}, [], None, analysis)
+    for key in ("master", "parts", "connections"):
+        if top[key] is None:
+            raise InputError(
+                source, key, "missing required key (a co-simulation scene needs master, parts, connections)"
+            )
     master = validate(source, "master", top["master"], MASTER)
     parts_raw = top["parts"]
     if not isinstance(parts_raw, dict) or not parts_raw:
@@ -214,7 +274,7 @@ def from_dict(raw: dict[str, Any], source: str, text: str = "") -> Scene:
         b = _endpoint(source, f"{key}.to", c["to"], parts)
         connections.append((a[0], a[1], b[0], b[1]))
     for name, part in parts.items():
-        for ref_key in ("mount", "offset_from"):
+        for ref_key in ("mount", "offset_from", "magnet", "below"):
             ref = part.get(ref_key)
             if ref and ref not in parts:
                 raise InputError(
@@ -233,9 +293,13 @@ def from_dict(raw: dict[str, Any], source: str, text: str = "") -> Scene:
     if top["report"] is not None:
         report = validate(source, "report", top["report"], REPORT)
         for key in ("tip", "force"):
-            _endpoint(source, f"report.{key}", report[key], parts)
-        if report["coil"] not in parts:
-            raise InputError(source, "report.coil", f"unknown part '{report['coil']}'")
-        if len(report["contact_pair"]) != 2 or any(p not in parts for p in report["contact_pair"]):
-            raise InputError(source, "report.contact_pair", "expected two part names")
+            if report[key]:
+                _endpoint(source, f"report.{key}", report[key], parts)
+        for key in ("coil", "plate"):
+            if report[key] and report[key] not in parts:
+                raise InputError(source, f"report.{key}", f"unknown part '{report[key]}'")
+        for key in ("contact_pair", "tips"):
+            names = report[key]
+            if names and (len(names) != 2 or any(p not in parts for p in names)):
+                raise InputError(source, f"report.{key}", "expected two part names")
     return Scene(source, text, raw, scene, master, parts, connections, report)
