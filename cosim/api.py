@@ -53,6 +53,7 @@ def run(
             raise CosimError(f"stop time must be positive, got {stop_time} s")
         settings.stop_time = stop_time
     result = scenario.simulate(assembly, settings)
+    master = sc.master or {}
     attrs = {
         "scene_name": sc.name,
         "scene_source": sc.source,
@@ -61,8 +62,8 @@ def run(
         "algorithm": settings.algorithm,
         "macro_step": settings.step,
         "stop_time": settings.stop_time,
-        "rtol": float(sc.master["rtol"]),
-        "integrator": str(sc.master["integrator"]),
+        "rtol": float(master["rtol"]),
+        "integrator": str(master["integrator"]),
         "versions": scenario.versions(),
         "fmu_sha256": {name: f.sha256 for name, f in assembly.fmus.items()},
         "fmu_files": {name: f.path.name for name, f in assembly.fmus.items()},
