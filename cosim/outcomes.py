@@ -133,8 +133,42 @@ def describe(assembly: Assembly, ds: xr.Dataset) -> xr.Dataset:
     if report["tips"]:
         d0, d1 = float(ds["initial_tip_distance"]), float(ds["final_tip_distance"])
         lines.append(f"tip distance {d0 * 1e2:.2f} cm -> {d1 * 1e2:.2f} cm")
+        if not np.isfinite(float(ds.get("contact_time", np.nan))):  # a contact-free end state
+            lines += _finger_pair_statics(assembly, ds)
     if "contact_time" in ds:
         ct = float(ds["contact_time"])
         lines.append(f"contact at {ct * 1e3:.1f} ms" if np.isfinite(ct) else "no contact")
     ds.attrs["outcome"] = "; ".join(lines)
     return ds
+
+
+def _finger_pair_statics(assembly: Assembly, ds: xr.Dataset) -> list[str]:
+    """Static equilibrium of a two-finger scene and whether it is stable (paper §V)."""
+    from .calibrate import equilibrium_stability
+    from .errors import CosimError
+
+    finger = assembly.scene.report["tips"][0] if assembly.scene.report else ""
+    k_lat = assembly.parameter_sets[finger].values["k_lat"]
+    try:
+        st = equilibrium_stability(assembly, k_lat)
+    except CosimError as exc:
+        return [f"static equilibrium not found ({exc})"]
+    ds["static_tip_distance"] = (
+        (),
+        st["tip_distance"],
+        {"units": "m", "long_name": "tip distance at the static equilibrium"},
+    )
+    ds["min_stiffness_eigenvalue"] = (
+        (),
+        st["min_stiffness_eigenvalue"],
+        {"units": "N.m/rad", "long_name": "smallest eigenvalue of the static stiffness (negative: unstable)"},
+    )
+    stable = st["min_stiffness_eigenvalue"] > 0
+    line = f"static equilibrium at {st['tip_distance'] * 1e2:.2f} cm is " + (
+        "stable"
+        if stable
+        else f"UNSTABLE (stiffness eigenvalue {st['min_stiffness_eigenvalue']:.3g} N.m/rad)"
+    )
+    if not stable:
+        line += ": any asymmetry grows and the fingers end in adduction (the paper's §V warning)"
+    return [line]
