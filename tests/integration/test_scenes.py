@@ -102,6 +102,8 @@ def test_plate_lifts_below_threshold_and_stays_above(noncontact_assembly, law, f
     assert bool(ds["lift"]) is lifts
     if lifts:
         assert math.isfinite(float(ds["contact_time"]))
+        # it stays at the coil: resting in contact (penalty penetration below 1 mm), not thrown off
+        assert -1e-3 < float(ds["final_gap"]) <= 0.0
     else:
         assert float(np.max(ds["plate_height"].values)) < 1e-5
 
