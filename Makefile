@@ -3,7 +3,7 @@ PYTHON ?= python3
 VENV   ?= .venv
 BIN     = $(VENV)/bin
 
-.PHONY: run test lint bench fmus clean
+.PHONY: run test lint bench fmus notebooks clean
 
 $(BIN)/.installed: pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -23,13 +23,36 @@ test: $(BIN)/.installed
 
 ## ruff (lint + format check) and mypy on cosim/
 lint: $(BIN)/.installed
-	$(BIN)/ruff check cosim models tests benchmarks
-	$(BIN)/ruff format --check cosim models tests benchmarks
+	$(BIN)/ruff check cosim models tests benchmarks notebooks
+	$(BIN)/ruff format --check cosim models tests benchmarks notebooks
 	$(BIN)/mypy
 
 ## benchmarks (not timed tests): master vs plain FMPy loop vs CasADi
 bench: $(BIN)/.installed
 	$(BIN)/python benchmarks/bench_guidance.py
+
+## every notebooks/*.py in full mode: figures as PNG in $(FIGURES), executed notebooks in out/notebooks
+FIGURES ?= out/figures
+define RUN_NOTEBOOKS
+import sys
+from pathlib import Path
+import jupytext, nbformat
+from nbclient import NotebookClient
+for src in map(Path, sys.argv[1:]):
+    print("==", src, flush=True)
+    nb = jupytext.read(src)
+    NotebookClient(nb, kernel_name="python3", resources={"metadata": {"path": "."}}).execute()
+    nbformat.write(nb, Path("out/notebooks") / (src.stem + ".ipynb"))
+    for cell in nb.cells:
+        for out in cell.get("outputs", []):
+            if out.get("output_type") == "stream" and out.get("name") == "stdout":
+                print(out["text"], end="")
+endef
+export RUN_NOTEBOOKS
+notebooks: $(BIN)/.installed
+	mkdir -p $(FIGURES) out/notebooks
+	COSIM_NOTEBOOK_MODE=full COSIM_FIGURES=$(abspath $(FIGURES)) $(BIN)/python -c "$$RUN_NOTEBOOKS" notebooks/*.py
+	@echo "figures: $(abspath $(FIGURES))"
 
 fmus: $(BIN)/.installed
 	$(BIN)/cosim fmus build
