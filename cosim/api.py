@@ -11,7 +11,7 @@ import xarray as xr
 from . import results, scenario
 from . import scene as scene_mod
 from .errors import CosimError
-from .master import ALGORITHMS
+from .master import ALGORITHMS, apply_scene_settings
 
 
 def run(
@@ -20,13 +20,19 @@ def run(
     algorithm: str | None = None,
     step: float | None = None,
     stop_time: float | None = None,
+    extrapolation: int | None = None,
+    adaptive: bool | None = None,
+    tolerance: float | None = None,
 ) -> xr.Dataset:
     """Run a scene and return its dataset.
 
     ``scene``: a bundled scene name (``"guidance"``), a path to a scene file or
     a loaded :class:`~cosim.scene.Scene`.  ``overrides``: ``{"parts.coil.voltage":
     "12 V"}``-style edits applied before validation.  ``algorithm``, ``step`` [s]
-    and ``stop_time`` [s] override the scene's master settings.
+    and ``stop_time`` [s] override the scene's master settings, and so do
+    ``extrapolation`` (0, 1, 2), ``adaptive`` and its ``tolerance``
+    (docs/numerics.md; every other ``[master]`` key through ``overrides``,
+    e.g. ``{"master.coupling_tolerance": 1e-8}``).
     A failed run (divergence, FMU error) returns the partial dataset with
     ``attrs["status"] == "failed"`` and the diagnosis in ``attrs["message"]``.
     """
@@ -39,7 +45,10 @@ def run(
         ds.attrs["scene_overrides"] = json.dumps(overrides or {}, sort_keys=True)
         return ds
     assembly = scenario.assemble(sc, stop_time=stop_time)
-    settings = assembly.settings
+    settings = apply_scene_settings(assembly.settings, sc.master)
+    for key, value in (("extrapolation", extrapolation), ("adaptive", adaptive), ("tolerance", tolerance)):
+        if value is not None:
+            setattr(settings, key, value)
     if algorithm is not None:
         if algorithm not in ALGORITHMS:
             raise CosimError(f"unknown algorithm '{algorithm}' (expected {', '.join(ALGORITHMS)})")
@@ -75,6 +84,7 @@ def run(
         "omission_bounds": assembly.omission_bounds,
         "claim": sc.scene["claim"],
     }
+    attrs.update(settings.describe())  # the co-simulation algorithm and its settings
     from . import outcomes
 
     return outcomes.describe(assembly, results.to_dataset(result, attrs, sc.report))

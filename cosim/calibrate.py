@@ -23,6 +23,7 @@ from cosim_models.magnetics import electromagnet_moment
 from scipy.optimize import brentq
 
 from . import scenario
+from .adapters import CasadiUnit
 from . import scene as scene_mod
 from .errors import CosimError
 
@@ -36,7 +37,11 @@ def _equilibrium(assembly: scenario.Assembly, k_lat: float) -> tuple[float, np.n
     coils = {
         f: next(c for c, p in sc.parts.items() if p["type"] == "coil" and p["mount"] == f) for f in fingers
     }
-    mag = next(u for u in assembly.units if u.name in sc.parts and sc.parts[u.name]["type"] == "magnetics")
+    mag = next(
+        u
+        for u in assembly.units
+        if isinstance(u, CasadiUnit) and sc.parts.get(u.name, {}).get("type") == "magnetics"
+    )
     qs, residuals, tips = [], [], []
     syms: dict[str, Any] = {}
     for f in fingers:

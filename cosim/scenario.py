@@ -32,7 +32,7 @@ from .adapters import ConstantUnit, FmuModelExchangeUnit, Unit, ports_from
 from .build import CASADI_VERSION
 from .errors import CosimError, InputError
 from .magnetic_block import Element, Law, magnetics_unit
-from .master import Connection, LimitMonitor, Master, MasterSettings, Result
+from .master import Connection, LimitMonitor, Master, MasterSettings, Result, apply_scene_settings
 from .quantities import compatible
 from .scene import Scene
 
@@ -414,11 +414,11 @@ def assemble(scene: Scene, stop_time: float | None = None) -> Assembly:
     b.magnetics()
     connections = b.connections()
     m = scene.master
-    settings = MasterSettings(
-        algorithm=m["algorithm"],
-        step=float(m["step"]),
-        stop_time=b.stop_time,
-        order=tuple(m["order"]),
+    settings = apply_scene_settings(
+        MasterSettings(
+            algorithm=m["algorithm"], step=float(m["step"]), stop_time=b.stop_time, order=tuple(m["order"])
+        ),
+        m,
     )
     return Assembly(
         scene,

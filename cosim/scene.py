@@ -19,6 +19,7 @@ from typing import Any
 
 from cosim_models import SCENES_DIR, STANDARD_GRAVITY
 
+from .algorithms import ERROR_ESTIMATES
 from .errors import InputError
 from .master import ALGORITHMS, LIMIT_POLICIES
 from .schema import Field, validate
@@ -38,6 +39,14 @@ MASTER = {
     "order": F("list", required=False, default=[]),
     "rtol": F("float", check="positive", required=False, default=1e-6),
     "integrator": F("str", choices=("cvode", "radau"), required=False, default="cvode"),
+    # co-simulation numerics (docs/numerics.md); absent keys keep the master's defaults
+    "extrapolation": F("int", check="nonnegative", required=False),
+    "coupling_tolerance": F("float", check="positive", required=False),
+    "max_iterations": F("int", check="positive", required=False),
+    "adaptive": F("bool", required=False),
+    "tolerance": F("float", check="positive", required=False),
+    "step_min": F("quantity", "s", "positive", required=False),
+    "error_estimate": F("str", choices=ERROR_ESTIMATES, required=False),
 }
 _COMMON = {"type": F("str"), "parameters": F("str"), "params": F("table", required=False, default={})}
 PARTS: dict[str, dict[str, Field]] = {
@@ -125,7 +134,29 @@ TOP = {
     "connections": F("table", required=False, default=None),
     "report": F("table", required=False, default=None),
     "analysis": F("table", required=False, default=None),
+    "schedule": F("table", required=False, default=None),
 }
+SCHEDULE = {
+    "problem": F("str", choices=("soft_landing", "long_hold")),
+    "coil": F("str", doc="the coil part whose voltage is scheduled"),
+    "target": F("str", doc="the element the coil lands on and holds"),
+    "intervals": F("int", check="positive"),
+    "horizon": F("quantity", "s", "positive", doc="arrival time (soft_landing) or hold time (long_hold)"),
+    "ramp": F("quantity", "s", "nonnegative", required=False, default=0.0),
+    "voltage_max": F("quantity", "V", "positive"),
+    "current_max": F("quantity", "A", "positive"),
+    "temperature_max": F("quantity", "K", "positive"),
+    "temperature_margin": F("quantity", "K", "nonnegative", required=False, default=0.0),
+    "approach_speed_max": F("quantity", "m/s", "positive", required=False, default=None),
+    "holding_force": F("quantity", "N", "nonnegative", required=False, default=0.0),
+    "baseline_current": F("quantity", "A", "positive"),
+    "gap_tolerance": F("quantity", "m", "positive", required=False, default=1e-4),
+    "temperature_tolerance": F("quantity", "K", "positive", required=False, default=0.05),
+    "time_tolerance": F("quantity", "s", "nonnegative", required=False, default=0.0),
+    "collocation_degree": F("int", check="positive", required=False, default=3),
+    "max_iterations": F("int", check="positive", required=False, default=300),
+}
+"""The optional ``[schedule]`` table: an optimal current schedule (docs/scheduling.md)."""
 
 
 @dataclass
@@ -142,6 +173,8 @@ class Scene:
     report: dict[str, Any] | None
     analysis: dict[str, Any] | None = None
     """For analysis scenes (funnel, thin_object): no parts, no master."""
+    schedule: dict[str, Any] | None = None
+    """The validated ``[schedule]`` table (SI values), if the scene has one."""
 
     @property
     def name(self) -> str:
@@ -302,4 +335,29 @@ def from_dict(raw: dict[str, Any], source: str, text: str = "") -> Scene:
             names = report[key]
             if names and (len(names) != 2 or any(p not in parts for p in names)):
                 raise InputError(source, f"report.{key}", "expected two part names")
-    return Scene(source, text, raw, scene, master, parts, connections, report)
+    schedule = None
+    if top["schedule"] is not None:
+        schedule = _schedule(source, top["schedule"], parts, scene)
+    return Scene(source, text, raw, scene, master, parts, connections, report, schedule=schedule)
+
+
+def _schedule(
+    source: str, table: Any, parts: dict[str, dict[str, Any]], scene: dict[str, Any]
+) -> dict[str, Any]:
+    """The optional ``[schedule]`` table (optimal current schedule, docs/scheduling.md)."""
+    s = validate(source, "schedule", table, SCHEDULE)
+    if s["coil"] not in parts or parts[s["coil"]]["type"] != "coil":
+        raise InputError(source, "schedule.coil", f"expected the name of a coil part, got '{s['coil']}'")
+    if s["target"] not in parts or parts[s["target"]]["type"] not in ("coil", "permanent_magnet"):
+        raise InputError(
+            source, "schedule.target", f"expected a coil or permanent_magnet part, got '{s['target']}'"
+        )
+    if s["horizon"] > scene["stop_time"]:
+        raise InputError(source, "schedule.horizon", "expected at most the scene's stop_time")
+    if s["ramp"] >= s["horizon"]:
+        raise InputError(source, "schedule.ramp", "expected less than schedule.horizon")
+    if s["problem"] == "soft_landing" and s["approach_speed_max"] is None:
+        raise InputError(
+            source, "schedule.approach_speed_max", "missing required key for problem soft_landing"
+        )
+    return s
