@@ -106,6 +106,111 @@ def cmd_fmus(args: argparse.Namespace) -> int:
     return 1 if bad else 0
 
 
+def cmd_study(args: argparse.Namespace) -> int:
+    from .study import plot_success_map, study
+    from .study_store import summary
+
+    if args.workers is not None and args.workers < 1:
+        raise CosimError(f"--workers expects a positive number, got {args.workers}")
+    try:
+        ds = study(args.study, out=args.out, workers=args.workers, scheduler=args.scheduler)
+    except KeyboardInterrupt:
+        print(
+            "cosim: interrupted: the finished cases are saved; rerun the same command to resume",
+            file=sys.stderr,
+        )
+        return 130
+    print(summary(ds))
+    out = Path(args.out) if args.out else Path("out") / f"{ds.attrs['study_name']}.h5"
+    print(f"  dataset             {out}")
+    png = plot_success_map(ds, out.with_suffix(".png"))
+    if png:
+        print(f"  success map         {png}")
+    return 0
+
+
+def cmd_accuracy(args: argparse.Namespace) -> int:
+    from . import accuracy, results, stress
+
+    def log(msg: str) -> None:
+        print(msg, flush=True)
+
+    if args.stress:
+        rows = stress.run_all(log)
+        failed = [c.name for c, o in rows if not o.passed]
+        if args.out:
+            out = Path(args.out).with_suffix(".md")
+            out.parent.mkdir(parents=True, exist_ok=True)
+            out.write_text("# Stress suite\n\n" + stress.markdown(rows) + "\n")
+            print(f"  table               {out}")
+        print(
+            f"stress suite: {len(rows) - len(failed)} of {len(rows)} cases as expected"
+            + (f"; failed: {', '.join(failed)}" if failed else "")
+        )
+        return 1 if failed else 0
+    if not args.scene:
+        raise CosimError("accuracy: give a SCENE (or --stress)")
+    steps = None
+    if args.steps:
+        try:
+            steps = tuple(float(x) for x in args.steps.split(","))
+        except ValueError:
+            raise CosimError(
+                f"--steps expects comma-separated macro steps in s, got '{args.steps}'"
+            ) from None
+    specs: tuple[accuracy.Spec, ...] = accuracy.DEFAULT_SPECS
+    if args.algorithms:
+        specs = tuple(accuracy.parse_spec(x.strip()) for x in args.algorithms.split(","))
+    if not args.stop_time > 0:
+        raise CosimError(f"--stop-time must be positive, got {args.stop_time}")
+    ds = accuracy.run_accuracy(
+        args.scene,
+        stop_time=args.stop_time,
+        steps=steps,
+        specs=specs,
+        overrides=_parse_sets(args.set),
+        log=log,
+    )
+    out = Path(args.out) if args.out else Path("out") / f"accuracy_{ds.attrs['scene_name']}.h5"
+    results.write(ds, out)
+    png = accuracy.plot(ds, out.with_suffix(".png"))
+    md = out.with_suffix(".md")
+    md.write_text(f"# Accuracy: scene {ds.attrs['scene_name']}\n\n" + accuracy.markdown(ds) + "\n")
+    print(accuracy.orders_text(ds))
+    print(
+        f"  reference error     {float(ds['reference_error']):.2e} (rtol {ds.attrs['reference_rtol_loose']:g} vs {ds.attrs['reference_rtol']:g})"
+    )
+    print(f"  dataset             {out}")
+    print(f"  work-precision plot {png}")
+    print(f"  table               {md}")
+    return 0
+
+
+def cmd_magnetics(args: argparse.Namespace) -> int:
+    """``cosim magnetics compare``: dipole vs finite-size forces and torques (issue 8)."""
+    from . import magnetics_compare, results
+
+    out = Path(args.out) if args.out else Path("out") / "magnetics_compare.h5"
+    ds = magnetics_compare.compare()
+    results.write(ds, out)
+    png = magnetics_compare.plot(ds, out.with_suffix(".png"))
+    table = magnetics_compare.markdown_table(ds)
+    md = out.with_suffix(".md")
+    md.write_text(
+        "Relative error of the dipole model, |X_dipole - X_finite| / |X_finite| "
+        f"(coil at {magnetics_compare.NOMINAL_CURRENT:g} A; 'overlap': closer than the bodies can be)\n\n"
+        + table
+    )
+    print(table, end="")
+    print(
+        f"  largest mesh error estimate of the finite forces  {100 * float(ds['force_mesh_error'].max()):.2g} %"
+    )
+    print(f"  dataset   {out}")
+    print(f"  plot      {png}")
+    print(f"  table     {md}")
+    return 0
+
+
 def parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="cosim", description="Co-simulation of magnetic soft hands (FMI 3.0).")
     sub = p.add_subparsers(dest="command", required=True)
@@ -119,7 +224,11 @@ def parser() -> argparse.ArgumentParser:
         metavar="KEY=VALUE",
         help="override a scene key, e.g. parts.coil.voltage='12 V' or parts.coil.params.R_th='20 K/W'",
     )
-    r.add_argument("--algorithm", choices=("jacobi", "gauss-seidel"))
+    r.add_argument(
+        "--algorithm",
+        choices=("jacobi", "gauss-seidel", "jacobi-iterated", "gauss-seidel-iterated", "newton"),
+        help="co-simulation algorithm (docs/numerics.md); extrapolation, adaptive step etc.: --set master.KEY=VALUE",
+    )
     r.add_argument("--step", type=float, help="macro step [s]")
     r.add_argument("--stop-time", type=float, help="stop time [s]")
     r.set_defaults(func=cmd_run)
@@ -128,6 +237,39 @@ def parser() -> argparse.ArgumentParser:
     f.add_argument("paths", nargs="*", help="FMUs to validate (default: the current FMUs, built if missing)")
     f.add_argument("--force", action="store_true", help="rebuild even if cached")
     f.set_defaults(func=cmd_fmus)
+    s = sub.add_parser("study", help="run a parameter study (resumable) into one HDF5 file")
+    s.add_argument("study", help="study .toml file (see docs/studies.md)")
+    s.add_argument("--out", help="study dataset (.h5), rerun to resume (default out/NAME.h5)")
+    s.add_argument("--workers", type=int, help="worker processes (default: one per CPU; 1: in this process)")
+    s.add_argument(
+        "--scheduler",
+        metavar="ADDRESS|local",
+        help="run on Dask distributed: a scheduler address (tcp://host:8786) or 'local' (a LocalCluster)",
+    )
+    s.set_defaults(func=cmd_study)
+    acc = sub.add_parser(
+        "accuracy", help="coupling error against run time for every algorithm; --stress: the stress suite"
+    )
+    acc.add_argument("scene", nargs="?", help="bundled scene name or path to a scene .toml")
+    acc.add_argument("--out", help="dataset path (.h5); the PNG and the markdown table go next to it")
+    acc.add_argument("--stop-time", type=float, default=0.15, help="stop time [s] (default 0.15)")
+    acc.add_argument(
+        "--steps",
+        help="macro steps [s], comma-separated, the largest over powers of two (default 2h, h, h/2)",
+    )
+    acc.add_argument(
+        "--algorithms", help="comma-separated ALGORITHM[:xK][:adaptive], e.g. jacobi:x0,newton:x1"
+    )
+    acc.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="override a scene key")
+    acc.add_argument("--stress", action="store_true", help="run the stress suite instead (docs/numerics.md)")
+    acc.set_defaults(func=cmd_accuracy)
+    g = sub.add_parser("magnetics", help="dipole vs exact finite-size magnetics (magpylib)")
+    g.add_argument("action", choices=("compare",))
+    g.add_argument(
+        "--out",
+        help="dataset path (.h5); plot (.png) and table (.md) go next to it (default out/magnetics_compare.h5)",
+    )
+    g.set_defaults(func=cmd_magnetics)
     return p
 
 
