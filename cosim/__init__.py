@@ -15,5 +15,6 @@ from __future__ import annotations
 __version__ = "0.1.0"
 
 from .api import run  # noqa: E402
+from .study import study  # noqa: E402
 
-__all__ = ["run", "__version__"]
+__all__ = ["run", "study", "__version__"]

@@ -1,0 +1,155 @@
+"""Study throughput: cases per minute with 1 and 2 workers, and the parallel efficiency.
+
+Runs a study (default: the example ``studies/guidance_current_offset.toml``, 30 cases of 0.3 s)
+from scratch with each worker count into a temporary directory, checks that every run gives
+the same metrics, bit for bit, and prints a markdown table (also written to
+``benchmarks/results_study.md``).
+
+    .venv/bin/python benchmarks/bench_study.py                 # 1 and 2 workers, once each
+    .venv/bin/python benchmarks/bench_study.py --workers 1 2 --repeat 2 --scheduler local
+
+The wall time is what ``cosim study`` takes apart from importing cosim: loading and
+checking the study, the two-step run of the base scene, starting the workers (spawned
+processes that import cosim), the cases and writing the files.  Parallel efficiency
+E(n) = rate(n) / (n x rate(1)).  With n workers on n cores, E < 1 comes from starting the
+workers, the last cases finishing while a worker waits, and cores shared with other jobs.
+Not a test: it asserts nothing about speed. The machine may be shared with other jobs: the
+control row (two independent 1-worker studies at once, no runner involved) shows what two
+processes get out of it at the time.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+import cosim
+from cosim.study_schema import load
+
+ROOT = Path(__file__).resolve().parents[1]
+CHILD = (
+    "import sys, time, cosim\n"
+    "t = time.perf_counter()\n"
+    "cosim.study(sys.argv[1], out=sys.argv[2], workers=1, progress=False)\n"
+    "print(time.perf_counter() - t)\n"
+)
+
+
+def side_by_side(study: str, tmp: str, tag: str, k: int = 2) -> float:
+    """The control: k independent 1-worker studies started together; the longest one's time.
+
+    k x n cases in that time is what k processes on this machine can do, without any runner:
+    the ceiling for a k-worker pool."""
+    outs = [str(Path(tmp) / f"side-{tag}-{i}.h5") for i in range(k)]
+    procs = [
+        subprocess.Popen([sys.executable, "-c", CHILD, study, out], stdout=subprocess.PIPE, text=True)
+        for out in outs
+    ]
+    times = [float(p.communicate()[0].strip().splitlines()[-1]) for p in procs]
+    if any(p.returncode for p in procs):
+        raise SystemExit("a side-by-side study failed: benchmark invalid")
+    return max(times)
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--study", default=str(ROOT / "studies" / "guidance_current_offset.toml"))
+    ap.add_argument("--workers", type=int, nargs="+", default=[1, 2])
+    ap.add_argument("--repeat", type=int, default=1, help="runs per worker count (interleaved; best kept)")
+    ap.add_argument("--scheduler", help="also time Dask: 'local' (LocalCluster) or an address")
+    ap.add_argument("--no-control", action="store_true", help="skip two 1-worker studies side by side")
+    ap.add_argument("--output", default=str(ROOT / "benchmarks" / "results_study.md"))
+    args = ap.parse_args()
+
+    st = load(args.study)
+    n = len(st.cases)
+    configs = [(w, None) for w in args.workers]
+    if args.scheduler:
+        configs += [(w, args.scheduler) for w in args.workers if w > 1]
+    cosim.run(st.scene_path, stop_time=1e-3)  # FMUs built before anything is timed
+    times: dict[tuple[int, str | None], list[float]] = {c: [] for c in configs}
+    per_case: dict[tuple[int, str | None], float] = {}
+    reference = None
+    loads = [os.getloadavg()[0]]
+    control: list[float] = []
+    with tempfile.TemporaryDirectory() as tmp:
+        for rep in range(args.repeat):
+            for w, sched in configs:
+                out = Path(tmp) / f"w{w}-{sched or 'pool'}-{rep}.h5"
+                t0 = time.perf_counter()
+                ds = cosim.study(args.study, out=out, workers=w, scheduler=sched, progress=False)
+                wall = time.perf_counter() - t0
+                if wall < min(times[(w, sched)], default=np.inf):
+                    per_case[(w, sched)] = float(np.nanmean(ds["wall_time"].values))  # of the best run
+                times[(w, sched)].append(wall)
+                loads.append(os.getloadavg()[0])
+                label = sched or ("process pool" if w > 1 else "in process")
+                print(f"{w} worker(s), {label}: {wall:.1f} s, load average {loads[-1]:.1f}", file=sys.stderr)
+                if ds.attrs["n_ok"] != n:
+                    bad = [str(m) for m in ds["message"].values.reshape(-1) if m]
+                    raise SystemExit(f"{n - ds.attrs['n_ok']} cases not ok ({bad[:1]}): benchmark invalid")
+                metrics = {m: ds[m].values for m in st.metrics}
+                if reference is None:
+                    reference = metrics
+                for m in st.metrics:
+                    if not np.array_equal(reference[m], metrics[m], equal_nan=True):
+                        raise SystemExit(f"{m} differs between runs: benchmark invalid")
+            if not args.no_control:
+                control.append(side_by_side(args.study, tmp, str(rep)))
+                loads.append(os.getloadavg()[0])
+                print(f"control, 2 x 1 worker side by side: {control[-1]:.1f} s", file=sys.stderr)
+    base = min(times[configs[0]])
+    rate1 = 60 * n / base if configs[0][0] == 1 else None
+    rows = []
+    for (w, sched), ts in times.items():
+        best = min(ts)
+        rate = 60 * n / best
+        eff = f"{rate / (w * rate1):.2f}" if rate1 else "-"
+        executor = sched and f"dask ({sched})" or ("process pool" if w > 1 else "in process")
+        rows.append(f"| {w} | {executor} | {best:.1f} | {rate:.1f} | {per_case[(w, sched)]:.2f} | {eff} |")
+    if control and rate1:
+        best = min(control)
+        rate = 60 * 2 * n / best
+        rows.append(
+            f"| 2 | control: two 1-worker studies side by side | {best:.1f} | {rate:.1f} | - | "
+            f"{rate / (2 * rate1):.2f} |"
+        )
+    runs = {
+        f"{w} {s or ('pool' if w > 1 else 'in process')}": [round(t, 2) for t in ts]
+        for (w, s), ts in times.items()
+    }
+    if control:
+        runs["control 2 x 1"] = [round(t, 2) for t in control]
+    text = "\n".join(
+        [
+            f"Study `{Path(args.study).name}`: {n} cases ({st.design} {' x '.join(map(str, st.shape))}), "
+            f"stop time {st.master.get('stop_time', 'of the scene')} s; best of {args.repeat}; "
+            f"{os.cpu_count()} CPUs, 1-min load average {min(loads):.1f}-{max(loads):.1f} (before and after each run; "
+            f"other jobs on the machine count); Python {platform.python_version()}.",
+            "",
+            "| workers | executor | wall time [s] | cases / min | mean wall time per case [s] | parallel efficiency |",
+            "|---:|---|---:|---:|---:|---:|",
+            *rows,
+            "",
+            "Every run gave the same metrics, bit for bit. The control row runs the study twice at once in "
+            "two independent processes without any runner (2n cases in that wall time): the most that "
+            "two processes get out of this machine at the time, the ceiling for the 2-worker pool.",
+            f"All timed runs [s]: {json.dumps(runs)}",
+        ]
+    )
+    print(text)
+    Path(args.output).write_text(text + "\n")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
