@@ -27,9 +27,12 @@ lint: $(BIN)/.installed
 	$(BIN)/ruff format --check cosim models tests benchmarks notebooks
 	$(BIN)/mypy
 
-## benchmarks (not timed tests): master vs plain FMPy loop vs CasADi
+## benchmarks (not timed tests): master vs plain FMPy loop vs CasADi, numerics, integrators, studies
 bench: $(BIN)/.installed
 	$(BIN)/python benchmarks/bench_guidance.py
+	$(BIN)/python benchmarks/bench_numerics.py
+	$(BIN)/python benchmarks/bench_integrators.py
+	$(BIN)/python benchmarks/bench_study.py
 
 ## every notebooks/*.py in full mode: figures as PNG in $(FIGURES), executed notebooks in out/notebooks
 FIGURES ?= out/figures
