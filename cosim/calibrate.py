@@ -23,8 +23,8 @@ from cosim_models.magnetics import electromagnet_moment
 from scipy.optimize import brentq
 
 from . import scenario
-from .adapters import CasadiUnit
 from . import scene as scene_mod
+from .adapters import CasadiUnit
 from .errors import CosimError
 
 

@@ -346,9 +346,18 @@ class _Builder:
             ]
             law = Law(part["law"], part["gap_area"], part["min_gap"])
             try:
-                self.units.append(
-                    magnetics_unit(name, elements, part["contact_stiffness"], part["contact_damping"], law)
-                )
+                if part["law"] == "finite":  # exact finite-size magnets (magpylib), evaluated at macro steps
+                    from . import finite_block
+
+                    geometry = finite_block.geometry_from_parameter_sets(self.psets, part["elements"])
+                    unit: Unit = finite_block.finite_unit(
+                        name, elements, part["contact_stiffness"], part["contact_damping"], geometry
+                    )
+                else:
+                    unit = magnetics_unit(
+                        name, elements, part["contact_stiffness"], part["contact_damping"], law
+                    )
+                self.units.append(unit)
             except CosimError as exc:
                 raise InputError(self.src, f"parts.{name}.law", str(exc)) from None
             for e in part["elements"]:

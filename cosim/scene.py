@@ -84,7 +84,7 @@ PARTS: dict[str, dict[str, Field]] = {
     },
     "magnetics": {
         "type": F("str"),
-        "law": F("str", choices=("dipole", "ucore"), required=False, default="dipole"),
+        "law": F("str", choices=("dipole", "ucore", "finite"), required=False, default="dipole"),
         "gap_area": F("quantity", "m2", "positive", required=False, default=1e-4),
         "min_gap": F("quantity", "m", "positive", required=False, default=5e-4),
         "elements": F("list"),
