@@ -23,6 +23,7 @@ def run(
     extrapolation: int | None = None,
     adaptive: bool | None = None,
     tolerance: float | None = None,
+    schedule: str | Path | xr.Dataset | None = None,
 ) -> xr.Dataset:
     """Run a scene and return its dataset.
 
@@ -35,6 +36,9 @@ def run(
     e.g. ``{"master.coupling_tolerance": 1e-8}``).
     A failed run (divergence, FMU error) returns the partial dataset with
     ``attrs["status"] == "failed"`` and the diagnosis in ``attrs["message"]``.
+    ``schedule``: a schedule dataset (or its file) from :func:`schedule` to replay: the
+    coil's voltage follows it and the dataset's ``schedule_verification`` attribute holds the
+    comparison with the prediction and the constraint checks (docs/scheduling.md).
     """
     sc = scene if isinstance(scene, scene_mod.Scene) else scene_mod.load(scene, overrides)
     if sc.analysis is not None:
@@ -61,6 +65,12 @@ def run(
         if not stop_time > 0:
             raise CosimError(f"stop time must be positive, got {stop_time} s")
         settings.stop_time = stop_time
+    replay = None
+    if schedule is not None:
+        from . import schedule_unit
+
+        replay = schedule_unit.load(schedule)
+        replay_unit = schedule_unit.attach_schedule(assembly, replay, str(replay.attrs["coil"]))
     result = scenario.simulate(assembly, settings)
     master = sc.master or {}
     attrs = {
@@ -87,4 +97,23 @@ def run(
     attrs.update(settings.describe())  # the co-simulation algorithm and its settings
     from . import outcomes
 
-    return outcomes.describe(assembly, results.to_dataset(result, attrs, sc.report))
+    ds = outcomes.describe(assembly, results.to_dataset(result, attrs, sc.report))
+    if replay is not None:
+        ds = schedule_unit.describe(ds, replay, assembly, replay_unit.name)
+    return ds
+
+
+def schedule(
+    scene: str | Path | scene_mod.Scene, overrides: dict[str, Any] | None = None, verbose: bool = False
+) -> xr.Dataset:
+    """The optimal current schedule of a scene with a ``[schedule]`` table (docs/scheduling.md).
+
+    Returns the schedule dataset (prediction, decision grid, baselines, solver status); an
+    infeasible request raises :class:`~cosim.errors.CosimError` naming the constraint."""
+    from . import schedule as schedule_mod
+    from . import schedule_report
+
+    sc = scene if isinstance(scene, scene_mod.Scene) else scene_mod.load(scene, overrides)
+    ds = schedule_report.to_dataset(schedule_mod.optimise(sc, verbose=verbose))
+    ds.attrs["scene_overrides"] = json.dumps(overrides or {}, sort_keys=True)
+    return ds

@@ -39,6 +39,7 @@ def cmd_run(args: argparse.Namespace) -> int:
         algorithm=args.algorithm,
         step=args.step,
         stop_time=args.stop_time,
+        schedule=args.schedule,
     )
     name = ds.attrs["scene_name"]
     out = Path(args.out) if args.out else Path("out") / f"{name}.h5"
@@ -65,7 +66,30 @@ def cmd_run(args: argparse.Namespace) -> int:
     print(f"  dataset             {out}")
     if png:
         print(f"  plot                {png}")
+    if "schedule_verification" in ds.attrs:
+        from .schedule_unit import report_lines
+
+        for line in report_lines(ds):
+            print(line)
+        if not ds.attrs["schedule_ok"]:
+            return 1
     return 1 if ds.attrs["status"] == "failed" else 0
+
+
+def cmd_schedule(args: argparse.Namespace) -> int:
+    from . import api, results, schedule_report
+
+    ds = api.schedule(args.scene, overrides=_parse_sets(args.set), verbose=args.verbose)
+    name = ds.attrs["scene_name"]
+    out = Path(args.out) if args.out else Path("out") / f"{name}_schedule.h5"
+    results.write(ds, out)
+    png = schedule_report.plot(ds, out.with_suffix(".png"))
+    for line in schedule_report.summary_lines(ds):
+        print(line)
+    print(f"  dataset             {out}")
+    print(f"  plot                {png}")
+    print(f"  replay              cosim run {args.scene} --schedule {out}")
+    return 0
 
 
 def cmd_fmus(args: argparse.Namespace) -> int:
@@ -231,7 +255,22 @@ def parser() -> argparse.ArgumentParser:
     )
     r.add_argument("--step", type=float, help="macro step [s]")
     r.add_argument("--stop-time", type=float, help="stop time [s]")
+    r.add_argument(
+        "--schedule",
+        metavar="FILE",
+        help="replay a schedule from 'cosim schedule' (the coil voltage follows it) and verify it",
+    )
     r.set_defaults(func=cmd_run)
+    sch = sub.add_parser(
+        "schedule", help="optimal coil-voltage schedule under thermal limits (docs/scheduling.md)"
+    )
+    sch.add_argument("scene", help="scene with a [schedule] table, e.g. guidance_soft_landing or long_hold")
+    sch.add_argument(
+        "--out", help="schedule dataset (.h5); the plot goes next to it (default out/SCENE_schedule.h5)"
+    )
+    sch.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="override a scene key")
+    sch.add_argument("--verbose", action="store_true", help="print IPOPT's iterations")
+    sch.set_defaults(func=cmd_schedule)
     f = sub.add_parser("fmus", help="build, list or validate the FMUs")
     f.add_argument("action", choices=("build", "list", "validate"))
     f.add_argument("paths", nargs="*", help="FMUs to validate (default: the current FMUs, built if missing)")
