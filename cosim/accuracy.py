@@ -31,10 +31,10 @@ from typing import Any
 import numpy as np
 import xarray as xr
 
-from . import reference, scenario
+from . import global_tolerance, reference, scenario
 from . import scene as scene_mod
 from .errors import CosimError
-from .master import Master, MasterSettings, Result, apply_scene_settings
+from .master import MasterSettings, Result, apply_scene_settings
 
 
 @dataclass(frozen=True)
@@ -56,6 +56,10 @@ DEFAULT_SPECS = (
     Spec("gauss-seidel x2", {"algorithm": "gauss-seidel", "extrapolation": 2}),
     Spec("newton x1", {"algorithm": "newton", "extrapolation": 1}),
     Spec("adaptive gauss-seidel x1", {"algorithm": "gauss-seidel", "extrapolation": 1, "adaptive": True}),
+    Spec(
+        "adaptive gauss-seidel x1 global",
+        {"algorithm": "gauss-seidel", "extrapolation": 1, "adaptive": True, "tolerance_control": "global"},
+    ),
 )
 DEFAULT_STOP_TIME = 0.15  # [s]: the guidance scene's approach and contact (104.3 ms)
 DEFAULT_TOLERANCES = (1e-2, 1e-3, 1e-4)
@@ -71,9 +75,14 @@ def parse_spec(text: str) -> Spec:
             settings["extrapolation"] = int(p[1:])
         elif p == "adaptive":
             settings["adaptive"] = True
+        elif p == "global":  # the adaptive master with global tolerance control
+            settings["adaptive"] = True
+            settings["tolerance_control"] = "global"
         else:
-            raise CosimError(f"--algorithms: '{text}': expected ALGORITHM[:xK][:adaptive]")
+            raise CosimError(f"--algorithms: '{text}': expected ALGORITHM[:xK][:adaptive|:global]")
     label = f"{'adaptive ' if settings.get('adaptive') else ''}{parts[0]} x{settings['extrapolation']}"
+    if settings.get("tolerance_control") == "global":
+        label += " global"
     return Spec(label, settings)
 
 
@@ -121,8 +130,10 @@ def compared_keys(assembly: scenario.Assembly) -> list[str]:
 
 
 def _run(assembly: scenario.Assembly, settings: MasterSettings) -> Result:
-    master = Master(assembly.units, assembly.connections, settings, assembly.fixed_inputs, assembly.monitors)
-    return master.run()  # units are re-initialised by the next run; closed at the end
+    # the master, or its global-tolerance passes; units are re-initialised by the next run; closed at the end
+    return global_tolerance.run(
+        assembly.units, assembly.connections, settings, assembly.fixed_inputs, assembly.monitors
+    )
 
 
 def order(steps: np.ndarray, errors: np.ndarray) -> float:
@@ -198,6 +209,8 @@ def run_accuracy(
                     "tolerance": st.tolerance if spec.adaptive else 0.0,
                     "mean_step": (float(result.time[-1]) - base.start_time) / max(s["macro_steps"], 1),
                     "completed_time": float(result.time[-1]),
+                    "passes": s.get("passes", 1),
+                    "global_error_estimate": max(float(s.get("global_error_estimate", 0.0)), 0.0),
                 }
                 for name, value in row.items():
                     data[name][i, j] = value
@@ -276,6 +289,8 @@ _VARS = {
     "tolerance": ("1", "tolerance of the adaptive master (0: fixed step)"),
     "mean_step": ("s", "mean accepted macro step"),
     "completed_time": ("s", "last time reached (stop time unless the run failed)"),
+    "passes": ("1", "runs of the master (global tolerance control: passes at decreasing tolerances)"),
+    "global_error_estimate": ("1", "global tolerance control: estimated error of the run (0: not global)"),
 }
 
 
@@ -286,8 +301,8 @@ def markdown(ds: xr.Dataset) -> str:
         f"reference (rtol {ds.attrs['reference_rtol']:g}) at t0 + k·{ds.attrs['common_grid_step'] * 1e3:g} ms.",
         "",
         "| algorithm | macro step [ms] | tolerance | error | wall time [s] | macro steps | rejected "
-        "| coupling iterations | rhs evaluations | max error estimate | status |",
-        "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---|",
+        "| coupling iterations | rhs evaluations | max error estimate | passes | status |",
+        "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---|",
     ]
     for a in ds["algorithm"].values:
         row = ds.sel(algorithm=a)
@@ -302,11 +317,14 @@ def markdown(ds: xr.Dataset) -> str:
             lines.append(
                 f"| {a} | {h} | {tol:g} | {float(r['error']):.3e} | {float(r['wall_time']):.3f} "
                 f"| {int(r['macro_steps'])} | {int(r['rejected_steps'])} | {int(r['coupling_iterations'])} "
-                f"| {int(r['rhs_evaluations'])} | {float(r['max_error_estimate']):.2e} | {r['status'].item()} |"
+                f"| {int(r['rhs_evaluations'])} | {float(r['max_error_estimate']):.2e} | {int(r['passes'])} "
+                f"| {r['status'].item()} |"
             )
-    lines += ["", "| algorithm | observed order |", "|---|---:|"]
+    lines += ["", "| algorithm | observed order | error / tolerance (adaptive) |", "|---|---:|---:|"]
     for a in ds["algorithm"].values:
-        lines.append(f"| {a} | {float(ds['order'].sel(algorithm=a)):.2f} |")
+        ratio = _tolerance_ratios(ds, a)
+        order_ = "–" if ratio else f"{float(ds['order'].sel(algorithm=a)):.2f}"
+        lines.append(f"| {a} | {order_} | {ratio or '–'} |")
     lines += [
         "",
         f"Reference at rtol {ds.attrs['reference_rtol_loose']:g} against rtol {ds.attrs['reference_rtol']:g}: "
@@ -355,10 +373,29 @@ def plot(ds: xr.Dataset, path: str | Path) -> Path:
     return path
 
 
+def _tolerance_ratios(ds: xr.Dataset, algorithm: str) -> str:
+    """``error / tolerance`` of an adaptive row per tolerance ("" for a fixed-step row)."""
+    r = ds.sel(algorithm=algorithm)
+    tol = r["tolerance"].values
+    if not (tol > 0).all():
+        return ""
+    return ", ".join(f"{e / t:.2g}" for e, t in zip(r["error"].values, tol, strict=True))
+
+
 def orders_text(ds: xr.Dataset) -> str:
-    return "\n".join(
-        f"  {a:28s} observed order {float(ds['order'].sel(algorithm=a)):5.2f}" for a in ds["algorithm"].values
-    )
+    """The observed order of every fixed-step row; error / tolerance of every adaptive row."""
+    lines = []
+    for a in ds["algorithm"].values:
+        ratio = _tolerance_ratios(ds, a)
+        if ratio:
+            lines.append(f"  {a:32s} error / tolerance {ratio} (tolerances {_tolerances(ds, a)})")
+        else:
+            lines.append(f"  {a:32s} observed order {float(ds['order'].sel(algorithm=a)):5.2f}")
+    return "\n".join(lines)
+
+
+def _tolerances(ds: xr.Dataset, algorithm: str) -> str:
+    return ", ".join(f"{t:g}" for t in ds.sel(algorithm=algorithm)["tolerance"].values)
 
 
 def finite(ds: xr.Dataset) -> bool:

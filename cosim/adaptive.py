@@ -3,8 +3,9 @@
 Steps ``H = q · nq`` with the quantum ``q = step / 2^(J+1)``; step doubling (one
 step of ``H`` against two of ``H/2``, every unit rolled back in between) or the
 predictor estimate; a rejected step rolls every unit back and divides ``H`` by a
-power of two; ``H`` doubles only where the time grid allows, so the output
-grid ``t0 + k·step`` is hit exactly.
+power of two; ``H`` doubles only where the time grid allows (and up to
+``step_max``, rounded down to ``step / 2^c``), so the output grid
+``t0 + k·step`` is hit exactly.
 """
 
 from __future__ import annotations
@@ -26,9 +27,12 @@ def run_adaptive(self: Master, n_steps: int, records_t: list[float], records: li
     n_max = 2 ** (J + 1)  # quanta per output step
     q = s.step / n_max
     n_min = 2
+    n_cap = n_max  # quanta of the largest step: step_max rounded down to step / 2^c
+    if 0 < s.step_max < s.step:
+        n_cap = max(n_min, n_max >> max(0, math.ceil(math.log2(s.step / s.step_max) - 1e-9)))
     m_end = n_steps * n_max
     p = s.extrapolation + (2 if s.error_estimate == "doubling" else 1)  # local order of the estimate
-    nq = n_max
+    nq = n_cap
     m = 0
     n = self._n
     while m < m_end:
@@ -84,7 +88,7 @@ def run_adaptive(self: Master, n_steps: int, records_t: list[float], records: li
                 records_t.append(s.start_time + (m // n_max) * s.step)
                 records.append(self._record())
             fac = 2.0 if err == 0 else 0.9 * (s.tolerance / err) ** (1.0 / p)
-            if fac >= 2.0 and m % (2 * nq) == 0 and 2 * nq <= n_max:
+            if fac >= 2.0 and m % (2 * nq) == 0 and 2 * nq <= n_cap:
                 nq *= 2
         else:
             self._restore(saved)

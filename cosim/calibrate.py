@@ -17,7 +17,6 @@ from typing import Any
 
 import casadi as ca
 import numpy as np
-from cosim_models import coil as coil_model
 from cosim_models import finger as finger_model
 from cosim_models.magnetics import electromagnet_moment
 from scipy.optimize import brentq
@@ -59,7 +58,7 @@ def _equilibrium(assembly: scenario.Assembly, k_lat: float) -> tuple[float, np.n
         finger = next(f for f in fingers if coils[f] == elem)
         q, y, p, n = syms[finger]
         cv = assembly.parameter_sets[elem].values
-        i_ss = sc.parts[elem]["voltage"] / coil_model.resistance(cv["T_amb"], cv["R20"], cv["alpha"])
+        i_ss = scenario.steady_current(sc.parts[elem], cv)
         if what == "position":
             inputs.append(y[0:3])
         elif what == "axis":

@@ -60,9 +60,21 @@ def cmd_run(args: argparse.Namespace) -> int:
     if "wall_time" in ds.attrs:
         print(f"  wall time           {ds.attrs['wall_time']:.3g} s")
         steps = ds.attrs["macro_steps"]
-        print(
-            f"  macro steps         {steps} x {ds.attrs['macro_step'] * 1e3:g} ms ({ds.attrs['algorithm']})"
-        )
+        if ds.attrs.get("adaptive"):
+            print(
+                f"  macro steps         {steps} adaptive, at most {ds.attrs['macro_step'] * 1e3:g} ms "
+                f"({ds.attrs['algorithm']}, {ds.attrs['rejected_steps']} rejected, "
+                f"tolerance {ds.attrs['tolerance']:g} {ds.attrs['tolerance_control']})"
+            )
+        else:
+            print(
+                f"  macro steps         {steps} x {ds.attrs['macro_step'] * 1e3:g} ms ({ds.attrs['algorithm']})"
+            )
+        if "passes" in ds.attrs:
+            print(
+                f"  global error        estimated {ds.attrs['global_error_estimate']:.3g} after "
+                f"{ds.attrs['passes']} passes at local tolerances {ds.attrs['pass_tolerances']}"
+            )
     print(f"  dataset             {out}")
     if png:
         print(f"  plot                {png}")

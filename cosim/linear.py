@@ -15,9 +15,9 @@ from pathlib import Path
 import numpy as np
 from cosim_models import testsystems
 
-from . import build
+from . import build, global_tolerance
 from .adapters import FmuModelExchangeUnit, Unit
-from .master import Connection, Master, MasterSettings, Result
+from .master import Connection, MasterSettings, Result
 
 
 @dataclass(frozen=True)
@@ -58,11 +58,12 @@ def simulate(
     osc: Oscillator, settings: MasterSettings, replace: dict[str, Unit] | None = None, rtol: float = 1e-10
 ) -> Result:
     """Run the master on the split oscillator."""
-    master = Master(units(osc, rtol, replace), CONNECTIONS, settings)
+    us = units(osc, rtol, replace)
     try:
-        return master.run()
+        return global_tolerance.run(us, CONNECTIONS, settings)
     finally:
-        master.close()
+        for u in us:
+            u.close()
 
 
 def error(osc: Oscillator, result: Result) -> float:

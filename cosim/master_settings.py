@@ -10,6 +10,7 @@ from .errors import CosimError
 
 ALGORITHMS = ("jacobi", "gauss-seidel", "jacobi-iterated", "gauss-seidel-iterated", "newton")
 LIMIT_POLICIES = ("flag", "stop", "cut")
+TOLERANCE_CONTROLS = ("local", "global")
 
 
 @dataclass(frozen=True)
@@ -52,7 +53,10 @@ class MasterSettings:
     adaptive: bool = False
     tolerance: float = 1e-4  # adaptive: normalised error estimate accepted per step
     step_min: float = 0.0  # adaptive: smallest step [s]; 0 means step / 1024
+    step_max: float = 0.0  # adaptive: largest step [s], rounded down to step / 2^c; 0 means step
     error_estimate: str = "doubling"  # adaptive: "doubling" or "predictor"
+    tolerance_control: str = "local"  # adaptive: "local" (per step) or "global" (whole run, passes)
+    max_passes: int = 6  # global tolerance control: runs at decreasing tolerances at most
 
     @property
     def sweep(self) -> str:
@@ -77,10 +81,25 @@ class MasterSettings:
         for name in ("step", "coupling_tolerance", "tolerance"):
             if not getattr(self, name) > 0:
                 raise CosimError(f"master setting {name} must be positive, got {getattr(self, name)}")
+        if self.tolerance_control not in TOLERANCE_CONTROLS:
+            raise CosimError(
+                f"unknown tolerance_control '{self.tolerance_control}' (expected {', '.join(TOLERANCE_CONTROLS)})"
+            )
+        if self.tolerance_control == "global" and not self.adaptive:
+            raise CosimError(
+                "tolerance_control = 'global' needs adaptive = true (it controls the adaptive step)"
+            )
+        if self.max_passes < 2:
+            raise CosimError(f"max_passes must be at least 2, got {self.max_passes}")
         if self.max_iterations < 1:
             raise CosimError(f"max_iterations must be at least 1, got {self.max_iterations}")
         if self.step_min < 0 or self.step_min > self.step:
             raise CosimError(f"step_min must be in [0, step = {self.step:g} s], got {self.step_min:g} s")
+        if self.step_max < 0 or self.step_max > self.step or (0 < self.step_max < 2 * self.min_step()):
+            raise CosimError(
+                f"step_max must be 0 (the step) or in [2 step_min = {2 * self.min_step():g} s, "
+                f"step = {self.step:g} s], got {self.step_max:g} s"
+            )
 
     def describe(self) -> dict[str, Any]:
         """The settings as dataset attributes."""
@@ -94,7 +113,9 @@ class MasterSettings:
             "adaptive": int(self.adaptive),
             "tolerance": self.tolerance if self.adaptive else 0.0,
             "step_min": self.min_step() if self.adaptive else self.step,
+            "step_max": (self.step_max or self.step) if self.adaptive else self.step,
             "error_estimate": self.error_estimate if self.adaptive else "predictor",
+            "tolerance_control": self.tolerance_control if self.adaptive else "",
         }
 
     def min_step(self) -> float:
@@ -108,7 +129,10 @@ SCENE_KEYS = (
     "adaptive",
     "tolerance",
     "step_min",
+    "step_max",
     "error_estimate",
+    "tolerance_control",
+    "max_passes",
 )
 """``[master]`` keys of a scene that map one to one onto :class:`MasterSettings` fields."""
 
@@ -127,6 +151,7 @@ __all__ = [
     "ALGORITHMS",
     "LIMIT_POLICIES",
     "SCENE_KEYS",
+    "TOLERANCE_CONTROLS",
     "Connection",
     "LimitMonitor",
     "MasterSettings",

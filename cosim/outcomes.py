@@ -19,7 +19,6 @@ from typing import Any
 
 import numpy as np
 import xarray as xr
-from cosim_models import coil as coil_model
 from cosim_models.magnetics import (
     cylinder_volume,
     dipole_force,
@@ -29,7 +28,7 @@ from cosim_models.magnetics import (
 )
 from scipy.optimize import brentq
 
-from .scenario import Assembly
+from .scenario import Assembly, steady_current
 
 GAP_GRID = np.geomspace(1e-4, 0.1, 120)
 """Gaps [m] at which the pull curves are tabulated (plots, notebooks)."""
@@ -44,7 +43,7 @@ def _pull_laws(assembly: Assembly) -> tuple[dict[str, Any], float, dict[str, flo
     cv = assembly.parameter_sets[coil].values
     mv = assembly.parameter_sets[magnet].values
     weight = assembly.parameter_sets[plate].values["mass"] * abs(float(sc.scene["gravity"][2]))
-    i = abs(sc.parts[coil]["voltage"]) / coil_model.resistance(cv["T_amb"], cv["R20"], cv["alpha"])
+    i = abs(steady_current(sc.parts[coil], cv))
     m_coil = electromagnet_moment(
         i, cv["turns"], cv["area"], cv["core_remanence"], cv["core_volume"], cv["core_current_scale"]
     )

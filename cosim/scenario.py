@@ -5,7 +5,9 @@ Only the parts a scene lists are built and instantiated.  Part types:
 * ``finger``: the finger FMU (:mod:`cosim_models.finger`); the masses of the
   coils mounted on it load its tip node; it starts at its static equilibrium
   under pressure and gravity (coil off) unless ``initial = "straight"``;
-* ``coil``: the coil FMU (:mod:`cosim_models.coil`), voltage-driven;
+* ``coil``: the coil FMU (:mod:`cosim_models.coil`), voltage-driven, or
+  (``drive = "current"``) behind a current driver with a bandwidth and a
+  voltage ceiling (:func:`cosim_models.coil.driven_block`);
 * ``permanent_magnet``: a fixed magnet (a constant unit), placed at
   ``position`` or at ``offset`` from another element's initial position;
 * ``magnetics``: the native magnetic-interaction unit
@@ -27,12 +29,12 @@ from cosim_models import finger as finger_model
 from cosim_models import plate as plate_model
 from cosim_models.magnetics import cylinder_volume, permanent_magnet_moment
 
-from . import build, params
+from . import build, global_tolerance, params
 from .adapters import ConstantUnit, FmuModelExchangeUnit, Unit, ports_from
 from .build import CASADI_VERSION
 from .errors import CosimError, InputError
 from .magnetic_block import Element, Law, magnetics_unit
-from .master import Connection, LimitMonitor, Master, MasterSettings, Result, apply_scene_settings
+from .master import Connection, LimitMonitor, MasterSettings, Result, apply_scene_settings
 from .quantities import compatible
 from .scene import Scene
 
@@ -93,9 +95,24 @@ def finger_fmu_block(pset: params.ParameterSet) -> Any:
     return finger_model.block(v, int(round(v["segments"])))
 
 
-def coil_fmu_block(pset: params.ParameterSet, thermal: bool = True) -> Any:
+DRIVER_FMU_VALUES = {"driver_bandwidth": 1000.0, "voltage_max": 12.0}
+"""Start values of the driver parameters in the current-driven coil's FMU: neutral values so
+that a scene's bandwidth or ceiling (set at instantiation) never rebuilds the FMU."""
+
+
+def coil_fmu_block(pset: params.ParameterSet, thermal: bool = True, drive: str = "voltage") -> Any:
     """The coil block an FMU is built from (the parameter file's values)."""
+    if drive == "current":
+        return coil_model.driven_block({**_file_values(pset), **DRIVER_FMU_VALUES}, thermal=thermal)
     return coil_model.block(_file_values(pset), thermal=thermal)
+
+
+def coil_scene_block(pset: params.ParameterSet, part: dict[str, Any], thermal: bool) -> Any:
+    """The coil block with the scene's values (parameter set with overrides, driver settings)."""
+    if part["drive"] == "current":
+        driver = {k: float(part[k]) for k in ("driver_bandwidth", "voltage_max")}
+        return coil_model.driven_block({**pset.values, **driver}, thermal=thermal)
+    return coil_model.block(pset.values, thermal=thermal)
 
 
 def finger_equilibrium(block: Any, n: int, pressure: float) -> np.ndarray:
@@ -136,6 +153,38 @@ def thermal_drift_bound(values: dict[str, float], voltage: float, duration: floa
     r_amb = coil_model.resistance(values["T_amb"], values["R20"], values["alpha"])
     p_max = voltage**2 / r_amb
     rise = min(p_max * duration / values["C_th"], p_max * values["R_th"])
+    drift = values["alpha"] * rise / (1.0 + values["alpha"] * (values["T_amb"] - 293.15))
+    return rise, drift
+
+
+def steady_current(part: dict[str, Any], values: dict[str, float]) -> float:
+    """Signed steady current [A] of a coil part with the winding at ``T_amb``: ``V / R(T_amb)``
+    for a voltage drive; for a current drive the set-point, limited by the ceiling ``V_max / R``."""
+    r_amb = coil_model.resistance(values["T_amb"], values["R20"], values["alpha"])
+    if part["drive"] == "current":
+        i_ref = float(part["current"])
+        return float(np.sign(i_ref)) * min(abs(i_ref), float(part["voltage_max"]) / r_amb)
+    return float(part["voltage"]) / r_amb
+
+
+def current_drive_bound(
+    values: dict[str, float], current: float, voltage_max: float, duration: float
+) -> tuple[float, float]:
+    """:func:`thermal_drift_bound` for a current-driven coil (set-point ``current`` [A]).
+
+    From ``i(0) = 0`` the current stays within ``i_max = min(|i_ref|, V_max / R(T_amb))`` (at
+    ``i = i_ref`` the driver commands at most ``R i_ref``; at ``i = V_max / R(T_amb)`` already
+    ``V - R(T) i <= 0``).  The winding then heats no faster than under the ideal current ``i_max``:
+    ``C_th dT/dt <= i_max² R(T) - (T - T_amb) / R_th``, linear in ``T``, so with
+    ``κ = (i_max² R20 α - 1/R_th) / C_th`` the rise is at most ``i_max² R(T_amb) (e^{κt} - 1) / (κ C_th)``
+    (the ideal-current curve itself, valid for κ >= 0 too: runaway).  The electrical energy the
+    driver delivers, at most ``V_max i_max t``, bounds the rise by ``V_max i_max t / C_th`` as well.
+    """
+    r_amb = coil_model.resistance(values["T_amb"], values["R20"], values["alpha"])
+    i_max = min(abs(current), voltage_max / r_amb)
+    kappa = (i_max**2 * values["R20"] * values["alpha"] - 1.0 / values["R_th"]) / values["C_th"]
+    growth = duration if abs(kappa * duration) < 1e-12 else float(np.expm1(kappa * duration)) / kappa
+    rise = min(i_max**2 * r_amb * growth / values["C_th"], voltage_max * i_max * duration / values["C_th"])
     drift = values["alpha"] * rise / (1.0 + values["alpha"] * (values["T_amb"] - 293.15))
     return rise, drift
 
@@ -219,7 +268,11 @@ class _Builder:
         key = f"parts.{name}.thermal"
         if request not in (True, False, "auto"):
             raise InputError(self.src, key, f'expected true, false or "auto", got {request!r}')
-        rise, drift = thermal_drift_bound(self.psets[name].values, abs(part["voltage"]), self.stop_time)
+        values = self.psets[name].values
+        if part["drive"] == "current":
+            rise, drift = current_drive_bound(values, part["current"], part["voltage_max"], self.stop_time)
+        else:
+            rise, drift = thermal_drift_bound(values, abs(part["voltage"]), self.stop_time)
         tol = float(part["drift_tolerance"])
         record: dict[str, Any] = {
             "temperature_rise_bound_K": rise,
@@ -261,10 +314,11 @@ class _Builder:
                 self.fixed_pose.add(name)
                 self.initial[name] = {"position": list(part["position"]), "axis": axis.tolist()}
             thermal = self._thermal(name, part)
-            block = coil_model.block(self.psets[name].values, thermal=thermal)
-            self.fmu_unit(name, block, coil_fmu_block(self.psets[name], thermal))
-            self.fixed[(name, "voltage")] = np.array([part["voltage"]])
-            self.monitors.append(LimitMonitor(name, "temperature_margin", part["limit_policy"], "voltage"))
+            block = coil_scene_block(self.psets[name], part, thermal)
+            self.fmu_unit(name, block, coil_fmu_block(self.psets[name], thermal, part["drive"]))
+            port = "current_setpoint" if part["drive"] == "current" else "voltage"  # the cut zeroes it
+            self.fixed[(name, port)] = np.array([part[port.removesuffix("_setpoint")]])
+            self.monitors.append(LimitMonitor(name, "temperature_margin", part["limit_policy"], port))
 
     def plates(self) -> None:
         for name, part in self.of_type("plate"):
@@ -465,14 +519,14 @@ def versions() -> dict[str, str]:
 
 def simulate(assembly: Assembly, settings: MasterSettings | None = None) -> Result:
     """Run the master on an assembly; returns the master's :class:`~cosim.master.Result`."""
-    master = Master(
-        assembly.units,
-        assembly.connections,
-        settings or assembly.settings,
-        assembly.fixed_inputs,
-        assembly.monitors,
-    )
     try:
-        return master.run()
+        return global_tolerance.run(
+            assembly.units,
+            assembly.connections,
+            settings or assembly.settings,
+            assembly.fixed_inputs,
+            assembly.monitors,
+        )
     finally:
-        master.close()
+        for unit in assembly.units:
+            unit.close()

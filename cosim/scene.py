@@ -21,7 +21,7 @@ from cosim_models import SCENES_DIR, STANDARD_GRAVITY
 
 from .algorithms import ERROR_ESTIMATES
 from .errors import InputError
-from .master import ALGORITHMS, LIMIT_POLICIES
+from .master_settings import ALGORITHMS, LIMIT_POLICIES, TOLERANCE_CONTROLS
 from .schema import Field, validate
 
 F = Field
@@ -46,8 +46,16 @@ MASTER = {
     "adaptive": F("bool", required=False),
     "tolerance": F("float", check="positive", required=False),
     "step_min": F("quantity", "s", "positive", required=False),
+    "step_max": F("quantity", "s", "positive", required=False),
     "error_estimate": F("str", choices=ERROR_ESTIMATES, required=False),
+    "tolerance_control": F("str", choices=TOLERANCE_CONTROLS, required=False),
+    "max_passes": F("int", check="positive", required=False),
 }
+COIL_DRIVES = ("voltage", "current")
+DRIVER_BANDWIDTH = 6283.185307179586
+"""Default closed-loop bandwidth ω_c [rad/s] of a current-driven coil (2π · 1 kHz).  Source:
+estimate: a PWM current-regulating driver chopping at tens of kHz closes its current loop at
+about 1 kHz, well above the paper's coil's own R/L = 500 rad/s."""
 _COMMON = {"type": F("str"), "parameters": F("str"), "params": F("table", required=False, default={})}
 PARTS: dict[str, dict[str, Field]] = {
     "finger": {
@@ -60,7 +68,15 @@ PARTS: dict[str, dict[str, Field]] = {
     },
     "coil": {
         **_COMMON,
-        "voltage": F("quantity", "V"),
+        "drive": F("str", choices=COIL_DRIVES, required=False, default="voltage"),
+        "voltage": F("quantity", "V", required=False, doc='the drive voltage (drive = "voltage")'),
+        "current": F(
+            "quantity", "A", required=False, doc='the driver\'s current set-point (drive = "current")'
+        ),
+        "driver_bandwidth": F(
+            "quantity", "rad/s", "positive", required=False, doc=f"default {DRIVER_BANDWIDTH:g} rad/s"
+        ),
+        "voltage_max": F("quantity", "V", "positive", required=False, doc="the driver's voltage ceiling"),
         "mount": F("str", required=False, default=""),
         "position": F("vector", "m", required=False),
         "axis": F("vector", "1", required=False),
@@ -221,7 +237,10 @@ def parse_value(text: str) -> Any:
 
 
 def apply_overrides(data: dict[str, Any], overrides: dict[str, Any], source: str) -> dict[str, Any]:
-    """Apply ``key.path=value`` overrides; a quantity keeps its unit if none is given."""
+    """Apply ``key.path=value`` overrides; a quantity keeps its unit if none is given.
+
+    An empty value (``--set parts.coil.voltage=``) removes the key (its default applies).
+    """
     data = copy.deepcopy(data)
     for key, value in overrides.items():
         path = key.split(".")
@@ -233,6 +252,9 @@ def apply_overrides(data: dict[str, Any], overrides: dict[str, Any], source: str
         leaf = path[-1]
         if not isinstance(node, dict):
             raise InputError(source, key, "not a table along this path")
+        if isinstance(value, str) and not value.strip():
+            node.pop(leaf, None)
+            continue
         if isinstance(value, str):
             value = parse_value(value)
         if isinstance(value, tuple):
@@ -296,6 +318,8 @@ def from_dict(raw: dict[str, Any], source: str, text: str = "") -> Scene:
         if kind not in PARTS:
             raise InputError(source, f"{key}.type", f"unknown part type {kind!r} (known: {', '.join(PARTS)})")
         parts[name] = validate(source, key, table, PARTS[kind])
+        if kind == "coil":
+            _coil_drive(source, key, parts[name])
     conns_raw = top["connections"]
     if not isinstance(conns_raw, list):
         raise InputError(source, "connections", "expected [[connections]] tables")
@@ -339,6 +363,35 @@ def from_dict(raw: dict[str, Any], source: str, text: str = "") -> Scene:
     if top["schedule"] is not None:
         schedule = _schedule(source, top["schedule"], parts, scene)
     return Scene(source, text, raw, scene, master, parts, connections, report, schedule=schedule)
+
+
+def _coil_drive(source: str, key: str, part: dict[str, Any]) -> None:
+    """The keys a coil's ``drive`` requires and excludes (docs/scenes.md)."""
+    if part["drive"] == "voltage":
+        if part["voltage"] is None:
+            raise InputError(source, f"{key}.voltage", "missing required key (a quantity in [V])")
+        for name in ("current", "driver_bandwidth", "voltage_max"):
+            if part[name] is not None:
+                raise InputError(
+                    source, f"{key}.{name}", 'only for drive = "current" (this coil is voltage-driven)'
+                )
+        return
+    if part["voltage"] is not None:
+        raise InputError(
+            source,
+            f"{key}.voltage",
+            'not with drive = "current": the driver sets the voltage (give current; '
+            f"on the command line remove it with --set {key}.voltage=)",
+        )
+    for name, unit in (("current", "A"), ("voltage_max", "V")):
+        if part[name] is None:
+            raise InputError(
+                source,
+                f"{key}.{name}",
+                f'missing required key for drive = "current" (a quantity in [{unit}])',
+            )
+    if part["driver_bandwidth"] is None:
+        part["driver_bandwidth"] = DRIVER_BANDWIDTH
 
 
 def _schedule(

@@ -45,7 +45,7 @@ from scipy.optimize import brentq
 
 from . import scenario
 from . import scene as scene_mod
-from .errors import CosimError
+from .errors import CosimError, InputError
 from .magnetic_block import Element, Law, build_function
 from .schedule_model import FlatModel, compile_model, finalize, flatten
 from .schedule_nlp import ScheduleInfeasible, Solution, solve
@@ -178,6 +178,37 @@ def _model_function(
     return fn, names, model
 
 
+def _node_grid(sc: scene_mod.Scene) -> np.ndarray:
+    """The decision grid: ``intervals`` equal intervals after the ramp (one ramp interval first).
+
+    Its nodes must be communication points of the scene's macro step, or the schedule could not be
+    replayed (``cosim run --schedule``): checked here, before the expensive solve."""
+    s = sc.schedule
+    assert s is not None
+    n, T, ramp = int(s["intervals"]), float(s["horizon"]), float(s["ramp"])
+    if ramp > 0:
+        grid = np.unique(np.concatenate([[0.0], ramp + (T - ramp) * np.arange(n) / n, [T]]))
+    else:
+        grid = T * np.arange(n + 1) / n
+    h = float(sc.master["step"]) if sc.master else 0.0
+    k = grid / h if h > 0 else np.zeros(1)
+    if np.any(np.abs(k - np.round(k)) > 1e-6):
+        steps = round((T - ramp) / h)
+        fits = [
+            m
+            for m in range(max(1, n - 20), n + 21)
+            if steps % m == 0 and abs(ramp / h - round(ramp / h)) < 1e-6
+        ]
+        hint = f"; e.g. intervals = {min(fits, key=lambda m: abs(m - n))}" if fits else ""
+        raise InputError(
+            sc.source,
+            "schedule.intervals",
+            f"nodes every {(T - ramp) / n:.6g} s that fall on the macro step {h:g} s "
+            f"(the replay steps the schedule with it){hint}",
+        )
+    return grid
+
+
 def prepare(sc: scene_mod.Scene) -> Ocp:
     """Assemble the scene and build the compiled models of the problem (with the contact law,
     to simulate; without it, for the NLP: gap >= 0 is a constraint up to the arrival, so the
@@ -192,6 +223,7 @@ def prepare(sc: scene_mod.Scene) -> Ocp:
         raise CosimError(f"{sc.source}: schedule.coil: '{coil}' is not an FMU part")
     if s["problem"] == "soft_landing" and _coupling(sc, coil, target) is None:
         raise CosimError(f"{sc.source}: schedule.target: no magnetics part couples '{coil}' and '{target}'")
+    grid = _node_grid(sc)
     t0 = _time.perf_counter()
     fn, names, model = _model_function(sc, assembly, contact=True)
     f = compile_model(fn.name(), fn)
@@ -210,11 +242,6 @@ def prepare(sc: scene_mod.Scene) -> Ocp:
     i = ca.MX.sym("i")
     y = blk.function(ca.vertcat(i, *blk.x0[1:]), 0.0, ca.DM(blk.p0))[1]  # the moment depends on i only
     moment = ca.Function("moment", [i], [y[blk.names("outputs").index("moment")]])
-    n, T = int(s["intervals"]), float(s["horizon"])
-    if s["ramp"] > 0:
-        grid = np.unique(np.concatenate([[0.0], s["ramp"] + (T - s["ramp"]) * np.arange(n) / n, [T]]))
-    else:
-        grid = T * np.arange(n + 1) / n
     return Ocp(
         sc, s, assembly, model, f, f_nlp, names, grid, coil_vals, hold_distance, target_moment, moment, info
     )

@@ -192,6 +192,12 @@ def flatten(
     V = ca.MX.sym("V")
     if control[0] not in assembly.blocks:
         raise CosimError(f"scheduled input {control[0]}.{control[1]}: '{control[0]}' is not an FMU part")
+    inputs = assembly.blocks[control[0]].names("inputs")
+    if control[1] not in inputs:  # e.g. a current-driven coil (input current_setpoint)
+        raise CosimError(
+            f"scheduled input {control[0]}.{control[1]}: '{control[0]}' has no input '{control[1]}' "
+            f"(inputs: {', '.join(inputs)}; a schedule drives a voltage-driven coil)"
+        )
     res = _Resolver(assembly, control, V, functions)
     xdots, names, units, slices = [], [], [], {}
     x0 = []

@@ -11,7 +11,8 @@ Dataset of ``cosim schedule`` (all variables with ``units`` and ``long_name``):
 * dimension ``baseline``: constant-current baselines (ideal current driver) on the same time
   axis, ``baseline_coil_current`` etc., and their scalars;
 * scalars: ``optimal_energy`` [J], ``peak_coil_temperature`` [K], ``min_holding_force`` [N],
-  soft landing ``arrival_gap`` [m] and ``arrival_approach_speed`` [m/s], the collocation
+  soft landing ``arrival_gap`` [m] and ``arrival_approach_speed`` [m/s] (at the arrival time),
+  ``landing_time`` [s] and ``landing_speed`` [m/s] (at the first contact), the collocation
   errors against the prediction;
 * attrs: problem, coil, target, settings (JSON, SI), solver, ``solver_status``,
   ``iterations``, ``solve_time``, refinements and back-off, scene text and provenance.
@@ -45,6 +46,10 @@ LONG = {
     "gap": ("m", "centre distance minus contact distance of coil and target"),
     "approach_speed": ("m/s", "closing speed of coil and target (-d gap/dt)"),
 }
+
+
+BASELINE_SERIES = {"energy": "baseline_cumulative_energy", "approach_speed": "baseline_closing_speed"}
+"""Names of the baselines' time series where ``baseline_<name>`` is taken by a per-baseline total."""
 
 
 def _series(ocp: Any, traj: Trajectory) -> dict[str, np.ndarray]:
@@ -89,7 +94,9 @@ def to_dataset(out: Outcome) -> xr.Dataset:
     per = {name: _series(ocp, tr) for name, (_, tr) in out.baselines.items()}
     for key in per[names[0]]:
         unit, long_name = LONG[key]
-        data[f"baseline_{key}"] = (
+        if key == "coil_voltage":
+            long_name = "coil voltage R(T) i_b of the ideal current driver"
+        data[BASELINE_SERIES.get(key, f"baseline_{key}")] = (
             ("baseline", "time"),
             np.array([per[n][key] for n in names]),
             {"units": unit, "long_name": f"{long_name}, constant-current baseline"},
@@ -161,6 +168,15 @@ def to_dataset(out: Outcome) -> xr.Dataset:
             "m/s",
             "approach speed at the arrival time (prediction)",
         )
+        t_land, v_land = _contact(pred, ocp)
+        if not math.isfinite(t_land):  # no contact before the end: the landing is the arrival
+            t_land, v_land = float(pred.time[-1]), float(-pred.z[ocp.z("gap_rate"), -1])
+        scalars["landing_time"] = (
+            t_land,
+            "s",
+            "first contact of the prediction (the arrival time if none before)",
+        )
+        scalars["landing_speed"] = (v_land, "m/s", "approach speed at the first contact (prediction)")
     for key, err in _collocation_errors(out).items():
         unit = "m" if key == "gap" else "K"
         scalars[f"collocation_{key}_error"] = (
@@ -308,6 +324,11 @@ def summary_lines(ds: xr.Dataset) -> list[str]:
             f"  arrival             gap {float(ds['arrival_gap']) * 1e3:.3g} mm at {s['horizon']:g} s, approach "
             f"{float(ds['arrival_approach_speed']) * 1e3:.4g} mm/s (bound {s['approach_speed_max'] * 1e3:g} mm/s)"
         )
+        if "landing_time" in ds and float(ds["landing_time"]) < s["horizon"] - 1e-9:
+            lines.append(
+                f"  first contact       at {float(ds['landing_time']) * 1e3:.4g} ms, before the arrival time, at "
+                f"{float(ds['landing_speed']) * 1e3:.4g} mm/s (the arrival values above are after contact)"
+            )
     errs = [
         f"{str(k).split('_')[1]} {float(ds[k]):.3g} {ds[k].attrs['units']}"
         for k in ds.data_vars

@@ -106,6 +106,11 @@ def attach_schedule(assembly: Any, schedule_dataset: xr.Dataset, coil_part: str)
     the schedule (see the module docstring).
     """
     key = (coil_part, "voltage")
+    if assembly.scene.parts.get(coil_part, {}).get("drive") == "current":
+        raise CosimError(
+            f'schedule: parts.{coil_part}.drive is "current": a schedule replaces the voltage of a '
+            'voltage-driven coil (use drive = "voltage")'
+        )
     if key not in assembly.fixed_inputs:
         raise CosimError(
             f"schedule: '{coil_part}' has no fixed voltage input to replace (is it a coil part?)"

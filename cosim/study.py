@@ -101,6 +101,19 @@ def decimate(ds: xr.Dataset, name: str, times: np.ndarray) -> np.ndarray:
     return out
 
 
+def _case_settings(
+    meta: dict[str, Any], overrides: dict[str, Any]
+) -> tuple[str | None, float | None, float | None]:
+    """The algorithm, step and stop time a case runs with: the study's, unless the case itself sets
+    the scene key (a swept ``master.algorithm``, ``master.step`` or ``scene.stop_time``: None lets the
+    case's own value stand)."""
+    return (
+        None if "master.algorithm" in overrides else meta["algorithm"],
+        None if "master.step" in overrides else meta["step"],
+        None if "scene.stop_time" in overrides else meta["stop_time"],
+    )
+
+
 def run_case(spec: CaseSpec) -> dict[str, Any]:
     """Run one case (in a worker); never raises for a case's own failure: it is recorded."""
     t0 = time.perf_counter()
@@ -401,9 +414,7 @@ def study(
             st.scene_text,
             str(st.scene_path),
             st.cases[i],
-            meta["algorithm"],
-            meta["step"],
-            meta["stop_time"],
+            *_case_settings(meta, st.cases[i]),
             tuple(st.metrics),
             tuple(st.timeseries),
             tuple(float(t) for t in meta.get("times", ())),

@@ -11,6 +11,12 @@ voltage ``V`` [V].
 ``thermal=False`` builds the isothermal variant: no temperature state, the
 winding held at ``T_amb``.  Scenes use it only when the loader has shown that
 the resistance cannot drift by more than the scene's tolerance (DESIGN §4).
+
+:func:`driven_block` is the same coil behind a current-controlled driver
+(DESIGN §3.3: finite bandwidth, voltage ceiling): input the current set-point
+``i_ref`` [A]; the driver applies ``V = clip(R(T) i + L ω_c (i_ref - i), ±V_max)``
+(feedback linearisation: unsaturated, ``L di/dt = L ω_c (i_ref - i)``, a
+first-order lag of bandwidth ω_c), then ``L di/dt = V - R(T) i`` as above.
 """
 
 from __future__ import annotations
@@ -22,6 +28,7 @@ import casadi as ca
 from . import T_REF
 from .block import Block, Var
 from .magnetics import electromagnet_moment
+from .vec import fmax
 
 PARAMS = (
     Var("R20", "Ohm", "winding resistance at 20 degC"),
@@ -48,6 +55,15 @@ OUTPUTS = (
 )
 
 
+DRIVER_PARAMS = (
+    Var("driver_bandwidth", "rad/s", "closed-loop bandwidth omega_c of the current driver"),
+    Var("voltage_max", "V", "voltage ceiling V_max of the current driver"),
+)
+"""Extra parameters of :func:`driven_block` (scene values, not the coil's parameter file)."""
+
+DRIVEN_OUTPUTS = (*OUTPUTS, Var("voltage", "V", "voltage applied by the current driver"))
+
+
 def resistance(T: Any, R20: Any, alpha: Any) -> Any:
     """R(T) = R20 (1 + α (T - 293.15 K)) [Ω]."""
     return R20 * (1.0 + alpha * (T - T_REF))
@@ -61,6 +77,17 @@ def coil_derivatives(i: Any, T: Any, V: Any, p: dict[str, Any]) -> tuple[Any, An
     return di, dT
 
 
+def driver_voltage(i: Any, T: Any, i_ref: Any, p: dict[str, Any]) -> Any:
+    """Applied voltage [V] of the current driver: ``clip(R(T) i + L ω_c (i_ref - i), ±V_max)``.
+
+    ``p`` holds the coil parameters and ``driver_bandwidth`` [rad/s], ``voltage_max`` [V].
+    """
+    R = resistance(T, p["R20"], p["alpha"])
+    command = R * i + p["L"] * p["driver_bandwidth"] * (i_ref - i)
+    v_max = p["voltage_max"]
+    return -fmax(-fmax(command, -v_max), -v_max)  # min(max(command, -V_max), V_max)
+
+
 def coil_outputs(i: Any, T: Any, p: dict[str, Any]) -> list[Any]:
     """Outputs in the order of :data:`OUTPUTS`."""
     R = resistance(T, p["R20"], p["alpha"])
@@ -72,34 +99,52 @@ def coil_outputs(i: Any, T: Any, p: dict[str, Any]) -> list[Any]:
 
 def block(values: dict[str, float], thermal: bool = True) -> Block:
     """The coil :class:`Block` with parameter ``values`` (SI, keys of :data:`PARAMS`)."""
-    ps = ca.SX.sym("p", len(PARAMS))
-    p = {var.name: ps[k] for k, var in enumerate(PARAMS)}
+    return _block(values, thermal, driven=False)
+
+
+def driven_block(values: dict[str, float], thermal: bool = True) -> Block:
+    """The current-driven coil :class:`Block`: input ``current_setpoint`` [A].
+
+    ``values`` holds the keys of :data:`PARAMS` and :data:`DRIVER_PARAMS` (SI);
+    the outputs are :data:`OUTPUTS` plus the applied ``voltage`` [V].
+    """
+    return _block(values, thermal, driven=True)
+
+
+def _block(values: dict[str, float], thermal: bool, driven: bool) -> Block:
+    params = PARAMS + DRIVER_PARAMS if driven else PARAMS
+    ps = ca.SX.sym("p", len(params))
+    p = {var.name: ps[k] for k, var in enumerate(params)}
     u = ca.SX.sym("u", 1)
     if thermal:
         x = ca.SX.sym("x", 2)
         i, T = x[0], x[1]
-        di, dT = coil_derivatives(i, T, u[0], p)
-        xdot = ca.vertcat(di, dT)
         states = (Var("i", "A", "coil current (state)"), Var("T", "K", "winding temperature (state)"))
         x0 = (0.0, float(values["T_amb"]))
     else:
         x = ca.SX.sym("x", 1)
         i, T = x[0], p["T_amb"]
-        di, _ = coil_derivatives(i, T, u[0], p)
-        xdot = di
         states = (Var("i", "A", "coil current (state)"),)
         x0 = (0.0,)
-    y = ca.vertcat(*coil_outputs(i, T, p))
-    name = "coil" if thermal else "coil_isothermal"
+    V = driver_voltage(i, T, u[0], p) if driven else u[0]
+    di, dT = coil_derivatives(i, T, V, p)
+    xdot = ca.vertcat(di, dT) if thermal else di
+    outputs = coil_outputs(i, T, p) + ([V] if driven else [])
+    y = ca.vertcat(*outputs)
+    name = ("coil_current_driven" if driven else "coil") + ("" if thermal else "_isothermal")
     f = ca.Function(name, [x, u, ps], [xdot, y], ["x", "u", "p"], ["xdot", "y"])
+    if driven:
+        inputs = (Var("current_setpoint", "A", "current set-point i_ref of the driver"),)
+    else:
+        inputs = (Var("voltage", "V", "drive voltage"),)
     return Block(
         name=name,
         states=states,
-        inputs=(Var("voltage", "V", "drive voltage"),),
-        params=PARAMS,
-        outputs=OUTPUTS,
+        inputs=inputs,
+        params=params,
+        outputs=DRIVEN_OUTPUTS if driven else OUTPUTS,
         function=f,
         x0=x0,
-        p0=tuple(float(values[var.name]) for var in PARAMS),
-        options={"thermal": thermal},
+        p0=tuple(float(values[var.name]) for var in params),
+        options={"thermal": thermal, "drive": "current"} if driven else {"thermal": thermal},
     )

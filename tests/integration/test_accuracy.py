@@ -77,6 +77,34 @@ def test_adaptive_master_meets_its_tolerance_against_the_reference_on_the_guidan
         assert r.stats["rejected_steps"] >= 1 and r.stats["smallest_step"] < 1e-3
 
 
+def test_adaptive_master_with_global_tolerance_meets_it_against_the_reference_through_contact():
+    # the whole guidance approach, impact and rest (contact at 104.3 ms), the scene's own unit rtol
+    # (the passes tighten it); local control misses these tolerances by 1.8x and 2.5x (docs/numerics.md)
+    sc = scene_mod.load("guidance")
+    a = scenario.assemble(sc)
+    try:
+        base = apply_scene_settings(dataclasses.replace(a.settings), sc.master)
+        ref = reference.from_assembly(a, 1e-3 * np.arange(151), 1e-10)
+        keys = accuracy.compared_keys(a)
+        for tol in (1e-2, 3e-3):
+            st = dataclasses.replace(
+                base, stop_time=0.15, step=1e-3, extrapolation=1, adaptive=True, tolerance=tol
+            )
+            st.tolerance_control = "global"
+            r = accuracy._run(a, st)
+            assert r.status == "ok" and r.stats["global_tolerance_met"] == 1, r.message
+            err, where = accuracy.error(r.outputs, r.time, ref, keys)
+            assert err <= r.stats["global_error_estimate"] <= tol, (tol, err, where)  # measured 5e-4, 1.2e-3
+            assert results.contact_time(
+                r.time, r.outputs["magnetics.gap_coil_target"][:, 0]
+            ) == pytest.approx(
+                results.contact_time(ref.time, ref.outputs["magnetics.gap_coil_target"][:, 0]), abs=1e-3
+            )
+    finally:
+        for u in a.units:
+            u.close()
+
+
 def test_extrapolation_reduces_the_coupling_error_on_the_guidance_approach(tight_guidance):
     sc, a = tight_guidance
     base = apply_scene_settings(dataclasses.replace(a.settings), sc.master)
@@ -102,7 +130,7 @@ def test_cosim_accuracy_writes_dataset_plot_and_table(tmp_path, capsys):
             "--steps",
             "1e-3,5e-4",
             "--algorithms",
-            "jacobi:x0,gauss-seidel:x1,gauss-seidel:x1:adaptive",
+            "jacobi:x0,gauss-seidel:x1,gauss-seidel:x1:adaptive,gauss-seidel:x1:global",
             "--out",
             str(out),
         ]
@@ -115,17 +143,23 @@ def test_cosim_accuracy_writes_dataset_plot_and_table(tmp_path, capsys):
         "algorithm",
         "macro_step",
     )
-    assert list(ds["algorithm"].values) == ["jacobi x0", "gauss-seidel x1", "adaptive gauss-seidel x1"]
+    assert list(ds["algorithm"].values) == [
+        "jacobi x0",
+        "gauss-seidel x1",
+        "adaptive gauss-seidel x1",
+        "adaptive gauss-seidel x1 global",
+    ]
     np.testing.assert_allclose(ds["macro_step"].values, [1e-3, 5e-4])
     assert accuracy.finite(ds) and (ds["error"].values > 0).all() and (ds["wall_time"].values > 0).all()
-    # the reference's own error (rtol 1e-8 vs 1e-10) is far below every coupling error
-    assert float(ds["reference_error"]) < 1e-2 * float(ds["error"].min())
+    # the reference's own error (rtol 1e-8 vs 1e-10) is well below every coupling error (the global
+    # row reaches 2.5e-5 here, the others 1e-4 and more)
+    assert float(ds["reference_error"]) < 1e-1 * float(ds["error"].min())
     # halving the step reduces the error of the fixed-step algorithms
     fixed = ds["error"].sel(algorithm=["jacobi x0", "gauss-seidel x1"]).values
     assert (fixed[:, 1] < fixed[:, 0]).all()
     assert out.with_suffix(".png").stat().st_size > 10_000
     md = out.with_suffix(".md").read_text()
-    assert "| algorithm | observed order |" in md and "gauss-seidel x1" in md
+    assert "| algorithm | observed order | error / tolerance (adaptive) |" in md and "gauss-seidel x1" in md
     for var in ds.data_vars.values():
         assert "units" in var.attrs and "long_name" in var.attrs
     assert isinstance(ds, xr.Dataset)

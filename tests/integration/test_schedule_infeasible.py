@@ -29,8 +29,21 @@ CASES = [
         "arrival",
         "unreachable",
     ),
-    ("hold from t = 0", "long_hold", ["schedule.ramp=0 s"], "holding_force", "ramp"),
+    (
+        "hold from t = 0",
+        "long_hold",
+        ["schedule.ramp=0 s", "schedule.horizon=1200 s"],
+        "holding_force",
+        "ramp",
+    ),
     ("no schedule table", "guidance", [], "[schedule]", "no [schedule]"),
+    (
+        "nodes off the macro step",
+        "guidance_soft_landing",
+        ["schedule.intervals=6"],
+        "schedule.intervals",
+        "fall on the macro step 0.0005 s",
+    ),
     ("unknown problem", "long_hold", ["schedule.problem=fly"], "schedule.problem", "expected one of"),
     (
         "target not an element",

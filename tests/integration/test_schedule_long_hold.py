@@ -71,6 +71,12 @@ def test_optimum_holds_the_least_current_that_gives_the_force(hold, coil):
     e_low = coil["R20"] * i_req**2 * (s["horizon"] - s["ramp"])
     assert e_low <= float(ds["optimal_energy"]) <= 1.05 * e_low
     assert float(ds["optimal_energy"]) < 0.01 * float(ds["baseline_energy"].sel(baseline="paper"))
+    # the baseline's energy series ends at its total and is the integral of its Joule power
+    paper = ds.sel(baseline="paper")
+    e_t, p_t = paper["baseline_cumulative_energy"].values, paper["baseline_power"].values
+    assert e_t[-1] == pytest.approx(float(paper["baseline_energy"]), rel=1e-12)
+    trapezoid = np.concatenate([[0.0], np.cumsum(0.5 * (p_t[1:] + p_t[:-1]) * np.diff(t))])
+    np.testing.assert_allclose(trapezoid, e_t, rtol=1e-3, atol=1e-3 * e_t[-1])
 
 
 def test_co_simulation_confirms_the_prediction(hold):

@@ -28,6 +28,9 @@ def test_prediction_meets_every_constraint(landing):
     assert float(ds["min_holding_force"]) >= s["holding_force"]
     t = ds["time"].values
     assert np.all(ds["gap"].values[t < s["horizon"] - 1e-3] > 0)  # no contact before the arrival
+    # so the landing (first contact) is the arrival, at a speed within the bound
+    assert float(ds["landing_time"]) == pytest.approx(s["horizon"], abs=1e-3)
+    assert float(ds["landing_speed"]) <= s["approach_speed_max"]
     assert np.max(np.abs(ds["coil_voltage"].values)) <= s["voltage_max"]
     assert np.max(np.abs(ds["coil_current"].values)) <= s["current_max"]
     assert float(ds["peak_coil_temperature"]) <= s["temperature_max"] - s["temperature_margin"]

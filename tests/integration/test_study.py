@@ -224,6 +224,41 @@ metrics = ["contact_time", "final_gap"]
     assert "failed: case 1 (pressure=-2000 Pa, voltage=10.25 V): " in text
 
 
+def test_swept_step_stop_time_and_algorithm_reach_their_cases(tmp_path: Path) -> None:
+    # a swept macro step, stop time or algorithm reaches its case (each case equals the direct run
+    # with its settings), it is not replaced by the scene's own setting
+    text = """
+[study]
+name = "settings"
+scene = "guidance"
+design = "cases"
+[parameters.step]
+key = "master.step"
+values = [1, 2, 1]
+unit = "ms"
+[parameters.stop]
+key = "scene.stop_time"
+values = [20, 20, 40]
+unit = "ms"
+[parameters.algorithm]
+key = "master.algorithm"
+values = ["jacobi", "gauss-seidel", "gauss-seidel"]
+[results]
+metrics = ["final_gap"]
+"""
+    path = tmp_path / "settings.toml"
+    path.write_text(text)
+    ds = study(path, out=tmp_path / "s.h5", workers=1, progress=False)
+    assert list(ds["status"].values) == ["ok"] * 3
+    for i, (h, stop, alg) in enumerate(
+        ((1e-3, 0.02, "jacobi"), (2e-3, 0.02, "gauss-seidel"), (1e-3, 0.04, "gauss-seidel"))
+    ):
+        direct = cosim.run("guidance", algorithm=alg, step=h, stop_time=stop)
+        assert float(ds["final_gap"][i]) == float(direct["final_gap"]), i
+    gaps = ds["final_gap"].values
+    assert len(set(gaps.tolist())) == 3  # three different runs (the tip moves ~0.1 mm in 20 ms)
+
+
 BAD = [
     (
         "unknown key",

@@ -1,4 +1,4 @@
-"""Coil circuit: analytic current rise, thermal steady state, moment law symmetry."""
+"""Coil circuit: analytic current rise, thermal steady state, moment law symmetry, current driver."""
 
 from __future__ import annotations
 
@@ -7,7 +7,8 @@ import math
 import numpy as np
 import pytest
 from cosim_models import T_REF
-from cosim_models.coil import resistance
+from cosim_models.coil import block as coil_model_block
+from cosim_models.coil import driven_block, resistance
 from cosim_models.magnetics import electromagnet_moment, remanent_magnetisation
 
 from cosim.adapters import FmuModelExchangeUnit
@@ -131,3 +132,101 @@ def test_resistance_law_reference_point(coil_values) -> None:  # type: ignore[no
     assert resistance(T_REF + 100.0, p["R20"], p["alpha"]) == pytest.approx(
         p["R20"] * (1 + 100.0 * p["alpha"]), rel=1e-15
     )
+
+
+# ------------------------------------------------------------------ current-controlled driver (DESIGN §3.3)
+
+I_REF = 0.41  # [A], the paper's constant current
+
+
+def _driven_unit(values: dict[str, float], bandwidth: float, v_max: float, thermal: bool):  # type: ignore[no-untyped-def]
+    """The current-driven coil FMU (built from neutral driver values, as the scenes do) with the
+    driver parameters set at instantiation."""
+    from cosim import build
+    from cosim.scenario import DRIVER_FMU_VALUES
+
+    fmu_block = driven_block({**values, **DRIVER_FMU_VALUES}, thermal=thermal)
+    block = driven_block({**values, "driver_bandwidth": bandwidth, "voltage_max": v_max}, thermal=thermal)
+    unit = FmuModelExchangeUnit(
+        "coil",
+        build.build(fmu_block).path,
+        parameters=dict(zip(block.names("params"), block.p0, strict=True)),
+        rtol=1e-9,
+    )
+    unit.initialize(0.0)
+    return unit
+
+
+def test_driver_step_response_is_the_first_order_lag(coil_values) -> None:  # type: ignore[no-untyped-def]
+    """Unsaturated (V_max far above the command L ω_c i_ref), the feedback-linearising driver makes
+    L di/dt = L ω_c (i_ref - i) exactly: i(t) = i_ref (1 - exp(-ω_c t)), whatever R and L."""
+    p = coil_values
+    omega = 2000.0  # [rad/s]
+    v_max = 1000.0  # [V]
+    assert p["L"] * omega * I_REF < 0.1 * v_max  # never saturated
+    unit = _driven_unit(p, omega, v_max, thermal=False)
+    try:
+        assert list(unit.inputs) == ["current_setpoint"]
+        unit.set_inputs(np.array([I_REF]))
+        h = 0.1 / omega
+        worst = 0.0
+        for k in range(100):  # 10 closed-loop time constants
+            unit.step(k * h, h)
+            t = (k + 1) * h
+            y = dict(zip(unit.output_names(), unit.outputs(), strict=True))
+            exact = I_REF * (1.0 - math.exp(-omega * t))
+            worst = max(worst, abs(y["current"] - exact) / I_REF)
+            # the applied voltage is the command R i + L ω_c (i_ref - i)
+            R = resistance(p["T_amb"], p["R20"], p["alpha"])
+            command = R * y["current"] + p["L"] * omega * (I_REF - y["current"])
+            assert y["voltage"] == pytest.approx(command, rel=1e-12)
+    finally:
+        unit.close()
+    assert worst < 1e-6
+
+
+def test_saturated_driver_applies_the_ceiling(coil_values) -> None:  # type: ignore[no-untyped-def]
+    """V_max below R(T_amb) i_ref: the driver stays on its ceiling, so the coil is an RL circuit
+    at V_max: di/dt(0) = V_max / L, i(t) = V_max/R (1 - exp(-t R/L)), the voltage output V_max."""
+    p = coil_values
+    omega, v_max = 6283.0, 5.0
+    R = resistance(p["T_amb"], p["R20"], p["alpha"])
+    assert v_max < R * I_REF
+    # the block's derivative at i = 0 and mid-rise: (V_max - R i) / L
+    blk = driven_block({**p, "driver_bandwidth": omega, "voltage_max": v_max}, thermal=False)
+    for i in (0.0, 0.1):
+        xdot, y = blk.function([i], [I_REF], blk.p0)
+        assert float(xdot[0]) == pytest.approx((v_max - R * i) / p["L"], rel=1e-14)
+        assert float(y[blk.names("outputs").index("voltage")]) == v_max
+    # negative set-point: the floor -V_max
+    xdot, y = blk.function([0.0], [-I_REF], blk.p0)
+    assert float(xdot[0]) == pytest.approx(-v_max / p["L"], rel=1e-14)
+    tau = p["L"] / R
+    unit = _driven_unit(p, omega, v_max, thermal=False)
+    try:
+        unit.set_inputs(np.array([I_REF]))
+        h = tau / 20.0
+        for k in range(200):  # 10 RL time constants, saturated throughout
+            unit.step(k * h, h)
+            t = (k + 1) * h
+            y = dict(zip(unit.output_names(), unit.outputs(), strict=True))
+            assert y["current"] == pytest.approx(v_max / R * (1.0 - math.exp(-t / tau)), rel=1e-6)
+            assert y["voltage"] == v_max
+    finally:
+        unit.close()
+
+
+def test_driven_thermal_block_holds_the_current_and_heats_by_r_i_squared(coil_values) -> None:  # type: ignore[no-untyped-def]
+    """At i = i_ref (unsaturated) the thermal driven block has di/dt = 0 and
+    C_th dT/dt = R(T) i_ref² - (T - T_amb)/R_th; its outputs extend the voltage coil's."""
+    p = coil_values
+    blk = driven_block({**p, "driver_bandwidth": 1000.0, "voltage_max": 30.0}, thermal=True)
+    plain = coil_model_block(p)
+    assert blk.names("outputs") == [*plain.names("outputs"), "voltage"]
+    assert blk.name == "coil_current_driven" and blk.name != plain.name
+    T = p["T_amb"] + 50.0
+    xdot, y = blk.function([I_REF, T], [I_REF], blk.p0)
+    R = resistance(T, p["R20"], p["alpha"])
+    assert float(xdot[0]) == pytest.approx(0.0, abs=1e-12)
+    assert float(xdot[1]) == pytest.approx((R * I_REF**2 - 50.0 / p["R_th"]) / p["C_th"], rel=1e-14)
+    assert float(y[blk.names("outputs").index("voltage")]) == pytest.approx(R * I_REF, rel=1e-14)

@@ -8,10 +8,13 @@ x' = [[-λ, ω], [-ω, -λ]] x with the exact solution e^{-λt} (rotation by ωt
 
 from __future__ import annotations
 
+import json
+
 import numpy as np
 import pytest
 
 from cosim import linear
+from cosim.errors import CosimError
 from cosim.master import MasterSettings
 
 OSC = linear.Oscillator(lam=0.5, omega=2 * np.pi)
@@ -112,3 +115,48 @@ def test_adaptive_step_meets_the_tolerance_within_its_bounds():
     # the local errors, each below its step-doubling estimate, and that is at most N * tol
     err = linear.error(OSC, r)
     assert err <= r.stats["sum_error_estimate"] <= r.stats["macro_steps"] * tol
+
+
+def test_global_tolerance_control_meets_the_tolerance_where_local_control_does_not():
+    # a growing oscillation (λ = -1: |x| grows as e^t) adds up and amplifies the local errors; the
+    # error is normalised by the largest |x| of the exact solution, as the error measure of cosim accuracy
+    osc = linear.Oscillator(lam=-1.0, omega=2 * np.pi)
+    tol = 1e-3
+    kw = dict(algorithm="gauss-seidel", step=0.05, stop_time=2.0, extrapolation=1, adaptive=True)
+    kw.update(tolerance=tol, step_min=0.05 / 256)
+    scale = float(np.max(np.abs(osc.solution(0.05 * np.arange(41)))))
+    local = linear.simulate(osc, MasterSettings(**kw))
+    assert local.status == "ok" and "passes" not in local.stats
+    assert linear.error(osc, local) / scale > 3 * tol  # measured 12 tol: the tolerance is per step
+    r = linear.simulate(osc, MasterSettings(**kw, tolerance_control="global"))
+    assert r.status == "ok" and r.stats["global_tolerance_met"] == 1, r.message
+    err = linear.error(osc, r) / scale
+    # the estimate (the last two passes' difference, times rho/(1-rho) >= 1) bounds the actual error
+    assert err <= r.stats["global_error_estimate"] <= tol
+    tols = json.loads(r.stats["pass_tolerances"])
+    caps = json.loads(r.stats["pass_step_max"])
+    assert r.stats["passes"] == len(tols) >= 2 and tols[0] == tol
+    np.testing.assert_allclose(tols, tol * 0.1 ** np.arange(len(tols)))  # each pass 10x tighter
+    np.testing.assert_allclose(caps, 0.05 / 2.0 ** np.arange(len(caps)))  # and its largest step halved
+    assert r.stats["largest_step"] <= caps[-1] * (1 + 1e-12)
+    np.testing.assert_array_equal(r.time, 0.05 * np.arange(41))  # the output grid is the user's
+    assert r.wall_time >= sum(json.loads(r.stats["pass_wall_times"])) * (1 - 1e-9)
+
+
+def test_step_max_bounds_the_adaptive_step_and_bad_settings_are_refused():
+    st = MasterSettings(step=0.05, stop_time=0.5, extrapolation=1, adaptive=True, tolerance=1e-3)
+    st.step_max = 0.01  # rounded down to 0.05 / 8
+    r = linear.simulate(OSC, st)
+    assert r.status == "ok" and r.stats["largest_step"] <= 0.05 / 8 * (1 + 1e-12)
+    assert r.stats["macro_steps"] >= 0.5 / (0.05 / 8) - 1e-9
+    for bad, match in (
+        ({"tolerance_control": "global", "adaptive": False}, "needs adaptive"),
+        ({"tolerance_control": "sometimes"}, "unknown tolerance_control"),
+        ({"step_max": 0.1}, "step_max must be"),
+        ({"max_passes": 1}, "max_passes"),
+    ):
+        s = MasterSettings(step=0.05, stop_time=0.5, adaptive=True)
+        for key, value in bad.items():
+            setattr(s, key, value)
+        with pytest.raises(CosimError, match=match):
+            s.check()
