@@ -309,7 +309,9 @@ def parser() -> argparse.ArgumentParser:
         help="macro steps [s], comma-separated, the largest over powers of two (default 2h, h, h/2)",
     )
     acc.add_argument(
-        "--algorithms", help="comma-separated ALGORITHM[:xK][:adaptive], e.g. jacobi:x0,newton:x1"
+        "--algorithms",
+        help="comma-separated ALGORITHM[:xK][:adaptive|:global] (global: adaptive with global tolerance "
+        "control), e.g. jacobi:x0,newton:x1,gauss-seidel:x1:global",
     )
     acc.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="override a scene key")
     acc.add_argument("--stress", action="store_true", help="run the stress suite instead (docs/numerics.md)")

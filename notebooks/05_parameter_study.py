@@ -296,7 +296,9 @@ save(fig, "05_success_map")
 # 0.39 %/K, so at a fixed voltage the current, and the heating, fall as it
 # warms. The paper specifies a *current* of 0.41 A; for comparison the cell
 # also asks `cosim.api.schedule("long_hold")` for its baseline, the paper's
-# 0.41 A held by an ideal current driver (docs/scheduling.md, "Baselines").
+# 0.41 A held by an ideal current driver (docs/scheduling.md, "Baselines"),
+# and co-simulates the same current behind the scene's current-controlled
+# driver (`drive = "current"`, the README's "Current-driven coil").
 
 # %%
 HOLD_TOML = f"""\
@@ -412,6 +414,36 @@ print(
     f"the paper's {b_current:g} A with an ideal current driver (scheduler baseline, prediction): class B after "
     f"{b_class:.1f} s = {b_class / 60:.1f} min"
 )
+# the same constant current co-simulated: the coil behind the current-controlled driver
+# (drive = "current", a 30 V ceiling so that the driver never limits; the README, "Current-driven coil")
+driven = cosim.run(
+    "long_hold",
+    overrides={
+        "parts.coil.drive": "current",
+        "parts.coil.current": f"{b_current} A",
+        "parts.coil.voltage": "",  # removed: the driver sets the voltage
+        "parts.coil.voltage_max": "30 V",
+        "report.coil": "coil",  # long_hold has no [report]: this adds coil_temperature
+        # the whole hold, at least the scene's schedule horizon (the scene requires it)
+        "scene.stop_time": f"{max(HOLD_STOP, float(hold_scene.schedule['horizon']))} s",
+    },
+)
+d_time = driven["time"].values  # [s]
+d_T = driven["coil_temperature"].values  # [K]
+over = np.nonzero(d_T > T_LIMIT)[0]
+d_class = (
+    float(np.interp(T_LIMIT, d_T[over[0] - 1 : over[0] + 1], d_time[over[0] - 1 : over[0] + 1]))
+    if len(over)
+    else np.nan
+)
+print(
+    f"the paper's {b_current:g} A behind the current driver (co-simulation, 30 V ceiling): "
+    + (
+        f"class B after {d_class:.1f} s = {d_class / 60:.1f} min"
+        if np.isfinite(d_class)
+        else f"below class B for {HOLD_STOP / 60:g} min"
+    )
+)
 print(
     f"the same {i_hold[paper]:g} A at 20 degC from a fixed {i_hold[paper] * R20:.2f} V (this study): "
     f"peak {peak[paper, -1] - 273.15:.1f} degC in {t_hold[-1] / 60:g} min, "
@@ -430,7 +462,9 @@ print(
 # the `long_hold` scene's 12 V driver gives at 20 °C. Right: the winding
 # temperature against time for a few currents, read from the file (solid), and
 # the paper's 0.41 A held by an ideal current driver (dashed, the scheduler's
-# prediction over its 20 min horizon).
+# prediction over its 20 min horizon) and co-simulated behind the
+# current-controlled driver (dotted, over the whole hold; the two should lie
+# on each other).
 #
 # **What to read from it:** at a fixed voltage the winding warms towards a
 # steady state within a few thermal time constants, and as it warms its
@@ -482,7 +516,14 @@ for k, c in enumerate(show):
     bx.plot(D_min, T[j] - 273.15, color=f"C{k}", label=f"{c:g} A at 20 °C, fixed {c * R20:.2f} V")
 bt = baseline["time"].values
 bT = baseline["baseline_coil_temperature"].values[0]
-bx.plot(bt / 60, bT - 273.15, "k--", label=f"{b_current:g} A held by a current driver (scheduler)")
+bx.plot(bt / 60, bT - 273.15, "k--", label=f"{b_current:g} A, ideal current driver (scheduler)")
+bx.plot(
+    d_time / 60,
+    d_T - 273.15,
+    "k:",
+    lw=2.5,
+    label=f"{b_current:g} A behind the current driver (co-simulation)",
+)
 bx.axhline(T_LIMIT - 273.15, color="r", lw=1, label="class B")
 bx.set(
     xlabel="time since the grasp [min]",
@@ -599,9 +640,10 @@ save(fig, "05_feasible_region")
 # Caveats: the studies assume the same constant voltage for the approach and
 # the hold, the current being the steady current at 20 °C; currents above
 # 12 V / 25 Ω = 0.48 A exceed the driver of the `long_hold` scene and are
-# included to locate the thermal limit; there is no current-controlled driver
-# in the co-simulation, so the current-driven comparison is the scheduler's
-# prediction, not a study; the hold is simulated at a fixed contact geometry
+# included to locate the thermal limit; the current-driven comparison is one
+# co-simulation (the coil behind the current-controlled driver, with a 30 V
+# ceiling so that it never limits) set against the scheduler's ideal current,
+# not a study over currents; the hold is simulated at a fixed contact geometry
 # (`long_hold`), not as the continuation of each guidance run; and at the
 # smallest offsets the magnets start a few millimetres apart, where the
 # point-dipole model is outside its validity (DESIGN §3.1).
