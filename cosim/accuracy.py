@@ -124,9 +124,7 @@ def error(
 
 def compared_keys(assembly: scenario.Assembly) -> list[str]:
     """``unit.port`` of every output of the non-constant units."""
-    from .adapters import ConstantUnit
-
-    return [f"{u.name}.{p}" for u in assembly.units if not isinstance(u, ConstantUnit) for p in u.outputs_]
+    return global_tolerance.compared_ports(assembly.units)
 
 
 def _run(assembly: scenario.Assembly, settings: MasterSettings) -> Result:
