@@ -3,12 +3,17 @@ PYTHON ?= python3
 VENV   ?= .venv
 BIN     = $(VENV)/bin
 
-.PHONY: run test lint bench fmus notebooks clean
+.PHONY: run test test-fast lint bench fmus notebooks clean
 
 $(BIN)/.installed: pyproject.toml
 	$(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install --quiet --upgrade pip
 	$(BIN)/python -m pip install --quiet -e '.[test]'
+	touch $@
+
+# the linters (ruff, mypy) live in the `dev` extra: `make run` and `make test` do not need them
+$(BIN)/.installed-dev: $(BIN)/.installed
+	$(BIN)/python -m pip install --quiet -e '.[test,dev]'
 	touch $@
 
 ## set up, build the FMUs, run the guidance scene, write out/guidance.h5 and out/guidance.png
@@ -21,10 +26,14 @@ run: $(BIN)/.installed
 test: $(BIN)/.installed
 	$(BIN)/python -m pytest
 
-## ruff (lint + format check) and mypy on cosim/
-lint: $(BIN)/.installed
-	$(BIN)/ruff check cosim models tests benchmarks notebooks
-	$(BIN)/ruff format --check cosim models tests benchmarks notebooks
+## the unit tests only (tests/unit, under a minute)
+test-fast: $(BIN)/.installed
+	$(BIN)/python -m pytest tests/unit
+
+## ruff (lint + format check) and mypy on cosim/ and models/ (installs the `dev` extra)
+lint: $(BIN)/.installed-dev
+	$(BIN)/ruff check cosim models tests benchmarks notebooks scripts
+	$(BIN)/ruff format --check cosim models tests benchmarks notebooks scripts
 	$(BIN)/mypy
 
 ## benchmarks (not timed tests): master vs plain FMPy loop vs CasADi, numerics, integrators, studies
@@ -34,28 +43,10 @@ bench: $(BIN)/.installed
 	$(BIN)/python benchmarks/bench_integrators.py
 	$(BIN)/python benchmarks/bench_study.py
 
-## every notebooks/*.py in full mode: figures as PNG in $(FIGURES), executed notebooks in out/notebooks
+## every notebooks/*.py in full mode (scripts/run_notebooks.py): figures as PNG in $(FIGURES), executed notebooks in out/notebooks
 FIGURES ?= out/figures
-define RUN_NOTEBOOKS
-import sys
-from pathlib import Path
-import jupytext, nbformat
-from nbclient import NotebookClient
-for src in map(Path, sys.argv[1:]):
-    print("==", src, flush=True)
-    nb = jupytext.read(src)
-    NotebookClient(nb, kernel_name="python3", resources={"metadata": {"path": "."}}).execute()
-    nbformat.write(nb, Path("out/notebooks") / (src.stem + ".ipynb"))
-    for cell in nb.cells:
-        for out in cell.get("outputs", []):
-            if out.get("output_type") == "stream" and out.get("name") == "stdout":
-                print(out["text"], end="")
-endef
-export RUN_NOTEBOOKS
 notebooks: $(BIN)/.installed
-	mkdir -p $(FIGURES) out/notebooks
-	COSIM_NOTEBOOK_MODE=full COSIM_FIGURES=$(abspath $(FIGURES)) $(BIN)/python -c "$$RUN_NOTEBOOKS" notebooks/*.py
-	@echo "figures: $(abspath $(FIGURES))"
+	$(BIN)/python scripts/run_notebooks.py --mode full --figures $(FIGURES) --out out/notebooks notebooks/*.py
 
 fmus: $(BIN)/.installed
 	$(BIN)/cosim fmus build

@@ -2,7 +2,7 @@
 
 Three ways of computing the same trajectory, run side by side in one process:
 
-1. **master**: :func:`cosim.scenario.simulate` on an assembly of the bundled
+1. **master**: :func:`cosim.assembly.builder.simulate` on an assembly of the bundled
    ``guidance`` scene (what :func:`cosim.run` does, minus loading the scene,
    looking up the FMU cache and building the dataset).
 2. **plain FMPy**: a hand-written loop over the same two FMUs with FMPy's
@@ -51,10 +51,11 @@ from fmpy.sundials import CVodeSolver
 from fmpy.sundials import cvode as _cv
 
 import cosim
-from cosim import results, scenario
-from cosim import scene as scene_mod
-from cosim.adapters import CasadiUnit, FmuModelExchangeUnit
-from cosim.master import MasterSettings
+from cosim.assembly import builder, results
+from cosim.config import scene as scene_mod
+from cosim.master.master import MasterSettings
+from cosim.parts import finger as finger_part
+from cosim.units import CasadiUnit, FmuModelExchangeUnit
 
 SCENE = "guidance"
 RESULTS = Path(__file__).resolve().parent / "results_guidance.md"
@@ -80,7 +81,7 @@ class Setup:
     """Everything the three runs need, built once, not timed."""
 
     scene: scene_mod.Scene
-    assembly: scenario.Assembly
+    assembly: builder.Assembly
     settings: MasterSettings  # the scene's, with the benchmark's stop time
     rtol: float
     n_steps: int
@@ -100,7 +101,7 @@ class Setup:
 
 def make_setup(stop_time: float | None) -> Setup:
     sc = scene_mod.load(SCENE)
-    assembly = scenario.assemble(sc)  # builds the FMUs, or reuses them from fmus/
+    assembly = builder.assemble(sc)  # builds the FMUs, or reuses them from fmus/
     settings = dataclasses.replace(assembly.settings)
     if stop_time is not None:
         settings.stop_time = float(stop_time)
@@ -117,17 +118,17 @@ def make_setup(stop_time: float | None) -> Setup:
     target = assembly.initial["target"]
     target_values = np.concatenate([target["position"], target["axis"], np.zeros(3), target["moment"]])
 
-    # the blocks with the scene's parameter values, rebuilt as scenario.assemble does
+    # the blocks with the scene's parameter values, rebuilt as builder.assemble does
     parts, psets = sc.parts, assembly.parameter_sets
     fpset = psets["finger"]
     n = int(round(fpset.values["segments"]))
     tip_mass = sum(
         psets[c].values["mass"] for c, cp in parts.items() if cp["type"] == "coil" and cp["mount"] == "finger"
     )
-    finger_block = finger_model.block(scenario._finger_values(sc, "finger", fpset, tip_mass), n)
+    finger_block = finger_model.block(finger_part.scene_values(sc, "finger", fpset.values, tip_mass), n)
     pressure = float(parts["finger"]["pressure"])
     if parts["finger"]["initial"] == "equilibrium":
-        finger_x0 = scenario.finger_equilibrium(finger_block, n, pressure)
+        finger_x0 = finger_part.equilibrium(finger_block, n, pressure)
     else:
         finger_x0 = np.zeros(4 * n)
     coil_block = coil_model.block(psets["coil"].values, thermal=parts["coil"]["thermal"])
@@ -190,7 +191,7 @@ class RunResult:
 
 def run_master(s: Setup, settings: MasterSettings | None = None) -> RunResult:
     wall0 = time.perf_counter()
-    res = scenario.simulate(s.assembly, settings or s.settings)
+    res = builder.simulate(s.assembly, settings or s.settings)
     wall = time.perf_counter() - wall0
     report = s.scene.report or {}
     a, b = report.get("contact_pair", ("coil", "target"))
@@ -560,7 +561,7 @@ def main(argv: list[str] | None = None) -> int:
         )
 
     rows = [
-        ("(1) master, `scenario.simulate`", master),
+        ("(1) master, `builder.simulate`", master),
         ("(2) plain FMPy loop", plain),
         ("(3) CasADi `cvodes`, monolithic", casadi),
     ]
@@ -584,7 +585,7 @@ def main(argv: list[str] | None = None) -> int:
         "assembly (warm-up and repeats) because `CasadiUnit.initialize` does not reset its counters.",
         "",
         "contact_time: first time the coil–target gap reaches 0 on the macro-step grid "
-        "(`cosim.results.contact_time`, linear interpolation), the same for all three runs. "
+        "(`cosim.assembly.results.contact_time`, linear interpolation), the same for all three runs. "
         "Tip: the coil's position at node 8 (`finger.tip_position`), |·| the Euclidean norm.",
     ]
     if check:

@@ -22,13 +22,15 @@ import time
 import numpy as np
 from scipy.integrate import solve_ivp
 
-from cosim import build, params, scenario
-from cosim.adapters import FmuModelExchangeUnit
+from cosim.assembly import build
+from cosim.config import params
+from cosim.parts import finger as finger_part
+from cosim.units import FmuModelExchangeUnit
 
 
 def _unit(rtol: float) -> FmuModelExchangeUnit:
     pset = params.load("pneuflex", "finger")
-    block = scenario.finger_fmu_block(pset)
+    block = finger_part.fmu_block(pset)
     fmu = build.build(block)
     p = dict(zip(block.names("params"), block.p0, strict=True))
     p["tip_mass"] = 0.052

@@ -4,7 +4,7 @@
    same FMUs: (a) the guidance scene (Gauss-Seidel, 0.5 ms; the loop of
    ``bench_guidance.py``), (b) the split oscillator (two one-state FMUs, Jacobi, 1 ms), where
    the integration is cheap and the overhead shows;
-2. **the monolithic reference**: the FMUs as one CVODE system (``cosim.reference.monolithic_fmu``)
+2. **the monolithic reference**: the FMUs as one CVODE system (``cosim.verification.reference.monolithic_fmu``)
    against CasADi's ``cvodes`` on the same equations (``monolithic_casadi``), guidance scene;
 3. **the work-precision table** of the guidance scene (``cosim accuracy guidance``, its defaults).
 
@@ -37,8 +37,9 @@ from fmpy.fmi3 import FMU3Model
 from fmpy.sundials import CVodeSolver
 
 import cosim
-from cosim import accuracy, linear, reference, scenario
-from cosim.master import Master, MasterSettings
+from cosim.assembly import builder
+from cosim.master.master import Master, MasterSettings
+from cosim.verification import accuracy, linear, reference
 
 RESULTS = Path(__file__).resolve().parent / "results_numerics.md"
 
@@ -163,7 +164,7 @@ def overhead_guidance(repeat: int) -> str:
 
 
 def monolithic(repeat: int, stop: float) -> str:
-    a = scenario.assemble(cosim.scene.load("guidance"))
+    a = builder.assemble(cosim.config.scene.load("guidance"))
     grid = 5e-4 * np.arange(int(round(stop / 5e-4)) + 1)
     rows = []
     try:

@@ -29,11 +29,12 @@ import sys
 import tempfile
 import time
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
 import cosim
-from cosim.study_schema import load
+from cosim.study.schema import load
 
 ROOT = Path(__file__).resolve().parents[1]
 CHILD = (
@@ -60,7 +61,11 @@ def side_by_side(study: str, tmp: str, tag: str, k: int = 2) -> float:
     return max(times)
 
 
-def main() -> int:
+Config = tuple[int, str | None]  # (workers, Dask scheduler or None for the process pool / in process)
+
+
+def _arguments() -> argparse.Namespace:
+    """The command-line options."""
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--study", default=str(ROOT / "studies" / "guidance_current_offset.toml"))
     ap.add_argument("--workers", type=int, nargs="+", default=[1, 2])
@@ -68,16 +73,35 @@ def main() -> int:
     ap.add_argument("--scheduler", help="also time Dask: 'local' (LocalCluster) or an address")
     ap.add_argument("--no-control", action="store_true", help="skip two 1-worker studies side by side")
     ap.add_argument("--output", default=str(ROOT / "benchmarks" / "results_study.md"))
-    args = ap.parse_args()
+    return ap.parse_args()
 
-    st = load(args.study)
+
+def _check_run(ds: Any, st: Any, reference: dict[str, np.ndarray] | None) -> dict[str, np.ndarray]:
+    """Stop unless every case of the study dataset ``ds`` is ok and its metrics equal ``reference``
+    bit for bit (when given); returns the metrics of ``ds``."""
     n = len(st.cases)
-    configs = [(w, None) for w in args.workers]
-    if args.scheduler:
-        configs += [(w, args.scheduler) for w in args.workers if w > 1]
-    cosim.run(st.scene_path, stop_time=1e-3)  # FMUs built before anything is timed
-    times: dict[tuple[int, str | None], list[float]] = {c: [] for c in configs}
-    per_case: dict[tuple[int, str | None], float] = {}
+    if ds.attrs["n_ok"] != n:
+        bad = [str(m) for m in ds["message"].values.reshape(-1) if m]
+        raise SystemExit(f"{n - ds.attrs['n_ok']} cases not ok ({bad[:1]}): benchmark invalid")
+    metrics = {m: ds[m].values for m in st.metrics}
+    if reference is None:
+        reference = metrics
+    for m in st.metrics:
+        if not np.array_equal(reference[m], metrics[m], equal_nan=True):
+            raise SystemExit(f"{m} differs between runs: benchmark invalid")
+    return reference
+
+
+def _time_runs(
+    args: argparse.Namespace, st: Any, configs: list[Config]
+) -> tuple[dict[Config, list[float]], dict[Config, float], list[float], list[float]]:
+    """Run the study ``args.repeat`` times with each configuration (interleaved) into a temporary
+    directory, and the side-by-side control after each round unless ``--no-control``.
+
+    Returns (wall times [s] per configuration, mean wall time per case [s] of each one's best run,
+    1-min load averages before and after each run, control times [s])."""
+    times: dict[Config, list[float]] = {c: [] for c in configs}
+    per_case: dict[Config, float] = {}
     reference = None
     loads = [os.getloadavg()[0]]
     control: list[float] = []
@@ -94,19 +118,21 @@ def main() -> int:
                 loads.append(os.getloadavg()[0])
                 label = sched or ("process pool" if w > 1 else "in process")
                 print(f"{w} worker(s), {label}: {wall:.1f} s, load average {loads[-1]:.1f}", file=sys.stderr)
-                if ds.attrs["n_ok"] != n:
-                    bad = [str(m) for m in ds["message"].values.reshape(-1) if m]
-                    raise SystemExit(f"{n - ds.attrs['n_ok']} cases not ok ({bad[:1]}): benchmark invalid")
-                metrics = {m: ds[m].values for m in st.metrics}
-                if reference is None:
-                    reference = metrics
-                for m in st.metrics:
-                    if not np.array_equal(reference[m], metrics[m], equal_nan=True):
-                        raise SystemExit(f"{m} differs between runs: benchmark invalid")
+                reference = _check_run(ds, st, reference)
             if not args.no_control:
                 control.append(side_by_side(args.study, tmp, str(rep)))
                 loads.append(os.getloadavg()[0])
                 print(f"control, 2 x 1 worker side by side: {control[-1]:.1f} s", file=sys.stderr)
+    return times, per_case, loads, control
+
+
+def _rows(
+    times: dict[Config, list[float]], per_case: dict[Config, float], control: list[float], n: int
+) -> list[str]:
+    """The markdown table rows: best wall time, rate, mean case time and parallel efficiency
+    per configuration (efficiency against the first configuration if it has one worker), and
+    the control row."""
+    configs = list(times)
     base = min(times[configs[0]])
     rate1 = 60 * n / base if configs[0][0] == 1 else None
     rows = []
@@ -123,13 +149,26 @@ def main() -> int:
             f"| 2 | control: two 1-worker studies side by side | {best:.1f} | {rate:.1f} | - | "
             f"{rate / (2 * rate1):.2f} |"
         )
+    return rows
+
+
+def _report(
+    args: argparse.Namespace,
+    st: Any,
+    times: dict[Config, list[float]],
+    rows: list[str],
+    loads: list[float],
+    control: list[float],
+) -> str:
+    """The markdown report: the study and machine, the table and every timed run."""
+    n = len(st.cases)
     runs = {
         f"{w} {s or ('pool' if w > 1 else 'in process')}": [round(t, 2) for t in ts]
         for (w, s), ts in times.items()
     }
     if control:
         runs["control 2 x 1"] = [round(t, 2) for t in control]
-    text = "\n".join(
+    return "\n".join(
         [
             f"Study `{Path(args.study).name}`: {n} cases ({st.design} {' x '.join(map(str, st.shape))}), "
             f"stop time {st.master.get('stop_time', 'of the scene')} s; best of {args.repeat}; "
@@ -146,6 +185,18 @@ def main() -> int:
             f"All timed runs [s]: {json.dumps(runs)}",
         ]
     )
+
+
+def main() -> int:
+    args = _arguments()
+    st = load(args.study)
+    n = len(st.cases)
+    configs: list[Config] = [(w, None) for w in args.workers]
+    if args.scheduler:
+        configs += [(w, args.scheduler) for w in args.workers if w > 1]
+    cosim.run(st.scene_path, stop_time=1e-3)  # FMUs built before anything is timed
+    times, per_case, loads, control = _time_runs(args, st, configs)
+    text = _report(args, st, times, _rows(times, per_case, control, n), loads, control)
     print(text)
     Path(args.output).write_text(text + "\n")
     return 0

@@ -23,7 +23,7 @@ import json
 import sys
 from pathlib import Path
 
-from cosim import magnetics_compare
+from cosim.analysis import magnetics_compare
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -8,10 +8,10 @@ from typing import Any
 
 import xarray as xr
 
-from . import results, scenario
-from . import scene as scene_mod
-from .errors import CosimError
-from .master import ALGORITHMS, apply_scene_settings
+from cosim.assembly import builder, results
+from cosim.config import scene as scene_mod
+from cosim.errors import CosimError
+from cosim.master import ALGORITHMS, MasterSettings, apply_scene_settings
 
 
 def run(
@@ -28,7 +28,7 @@ def run(
     """Run a scene and return its dataset.
 
     ``scene``: a bundled scene name (``"guidance"``), a path to a scene file or
-    a loaded :class:`~cosim.scene.Scene`.  ``overrides``: ``{"parts.coil.voltage":
+    a loaded :class:`~cosim.config.scene.Scene`.  ``overrides``: ``{"parts.coil.voltage":
     "12 V"}``-style edits applied before validation.  ``algorithm``, ``step`` [s]
     and ``stop_time`` [s] override the scene's master settings, and so do
     ``extrapolation`` (0, 1, 2), ``adaptive`` and its ``tolerance``
@@ -42,13 +42,41 @@ def run(
     """
     sc = scene if isinstance(scene, scene_mod.Scene) else scene_mod.load(scene, overrides)
     if sc.analysis is not None:
-        from . import analyses
+        from cosim.analysis import analyses
 
         ds = analyses.run(sc)
-        ds.attrs["versions"] = json.dumps(scenario.versions(), sort_keys=True)
+        ds.attrs["versions"] = json.dumps(builder.versions(), sort_keys=True)
         ds.attrs["scene_overrides"] = json.dumps(overrides or {}, sort_keys=True)
         return ds
-    assembly = scenario.assemble(sc, stop_time=stop_time)
+    assembly = builder.assemble(sc, stop_time=stop_time)
+    settings = _settings(assembly, sc, algorithm, step, stop_time, extrapolation, adaptive, tolerance)
+    replay = None
+    if schedule is not None:
+        from cosim.schedule import replay as replay_mod
+
+        replay = replay_mod.load(schedule)
+        replay_unit = replay_mod.attach_schedule(assembly, replay, str(replay.attrs["coil"]))
+    result = builder.simulate(assembly, settings)
+    attrs = _run_attrs(sc, assembly, settings, overrides)
+    from cosim.analysis import outcomes
+
+    ds = outcomes.describe(assembly, results.to_dataset(result, attrs, sc.report))
+    if replay is not None:
+        ds = replay_mod.describe(ds, replay, assembly, replay_unit.name)
+    return ds
+
+
+def _settings(
+    assembly: builder.Assembly,
+    sc: scene_mod.Scene,
+    algorithm: str | None,
+    step: float | None,
+    stop_time: float | None,
+    extrapolation: int | None,
+    adaptive: bool | None,
+    tolerance: float | None,
+) -> MasterSettings:
+    """The master settings of a run: the scene's, with the caller's overrides checked."""
     settings = apply_scene_settings(assembly.settings, sc.master)
     for key, value in (("extrapolation", extrapolation), ("adaptive", adaptive), ("tolerance", tolerance)):
         if value is not None:
@@ -65,13 +93,16 @@ def run(
         if not stop_time > 0:
             raise CosimError(f"stop time must be positive, got {stop_time} s")
         settings.stop_time = stop_time
-    replay = None
-    if schedule is not None:
-        from . import schedule_unit
+    return settings
 
-        replay = schedule_unit.load(schedule)
-        replay_unit = schedule_unit.attach_schedule(assembly, replay, str(replay.attrs["coil"]))
-    result = scenario.simulate(assembly, settings)
+
+def _run_attrs(
+    sc: scene_mod.Scene,
+    assembly: builder.Assembly,
+    settings: MasterSettings,
+    overrides: dict[str, Any] | None,
+) -> dict[str, Any]:
+    """The provenance of a run: scene, settings, versions, FMU checksums, parameter sources."""
     master = sc.master or {}
     attrs = {
         "scene_name": sc.name,
@@ -83,7 +114,7 @@ def run(
         "stop_time": settings.stop_time,
         "rtol": float(master["rtol"]),
         "integrator": str(master["integrator"]),
-        "versions": scenario.versions(),
+        "versions": builder.versions(),
         "fmu_sha256": {name: f.sha256 for name, f in assembly.fmus.items()},
         "fmu_files": {name: f.path.name for name, f in assembly.fmus.items()},
         "parameter_sets": {n: p.name for n, p in assembly.parameter_sets.items()},
@@ -95,12 +126,7 @@ def run(
         "claim": sc.scene["claim"],
     }
     attrs.update(settings.describe())  # the co-simulation algorithm and its settings
-    from . import outcomes
-
-    ds = outcomes.describe(assembly, results.to_dataset(result, attrs, sc.report))
-    if replay is not None:
-        ds = schedule_unit.describe(ds, replay, assembly, replay_unit.name)
-    return ds
+    return attrs
 
 
 def schedule(
@@ -110,8 +136,8 @@ def schedule(
 
     Returns the schedule dataset (prediction, decision grid, baselines, solver status); an
     infeasible request raises :class:`~cosim.errors.CosimError` naming the constraint."""
-    from . import schedule as schedule_mod
-    from . import schedule_report
+    from cosim.schedule import optimise as schedule_mod
+    from cosim.schedule import report as schedule_report
 
     sc = scene if isinstance(scene, scene_mod.Scene) else scene_mod.load(scene, overrides)
     ds = schedule_report.to_dataset(schedule_mod.optimise(sc, verbose=verbose))

@@ -1,4 +1,4 @@
-"""The ``cosim`` command line (DESIGN §7; the command names are a contract).
+"""The ``cosim`` command line (docs/architecture.md, "Command-line contract"; the command names are a contract).
 
 User errors print one line ``cosim: error: ...`` on stderr and exit with 2;
 no traceback.
@@ -11,7 +11,8 @@ import math
 import sys
 from pathlib import Path
 
-from .errors import CosimError
+from cosim.errors import CosimError
+from cosim.master.settings import ALGORITHMS
 
 
 def _parse_sets(items: list[str]) -> dict[str, str]:
@@ -31,7 +32,8 @@ def _fmt(x: float, unit: str, scale: float = 1.0, digits: int = 4) -> str:
 
 
 def cmd_run(args: argparse.Namespace) -> int:
-    from . import api, plotting, results
+    from cosim import api
+    from cosim.assembly import plotting, results
 
     ds = api.run(
         args.scene,
@@ -79,7 +81,7 @@ def cmd_run(args: argparse.Namespace) -> int:
     if png:
         print(f"  plot                {png}")
     if "schedule_verification" in ds.attrs:
-        from .schedule_unit import report_lines
+        from cosim.schedule.replay import report_lines
 
         for line in report_lines(ds):
             print(line)
@@ -89,7 +91,9 @@ def cmd_run(args: argparse.Namespace) -> int:
 
 
 def cmd_schedule(args: argparse.Namespace) -> int:
-    from . import api, results, schedule_report
+    from cosim import api
+    from cosim.assembly import results
+    from cosim.schedule import report as schedule_report
 
     ds = api.schedule(args.scene, overrides=_parse_sets(args.set), verbose=args.verbose)
     name = ds.attrs["scene_name"]
@@ -105,16 +109,19 @@ def cmd_schedule(args: argparse.Namespace) -> int:
 
 
 def cmd_fmus(args: argparse.Namespace) -> int:
-    from . import build, params, scenario
+    from cosim.assembly import build
+    from cosim.config import params
+    from cosim.parts import coil as coil_part
+    from cosim.parts import finger as finger_part
 
     def current() -> list[build.BuiltFMU]:
         """The FMUs of the bundled parameter sets, built if missing."""
         coil = params.load("paper_coil", "coil")
         finger = params.load("pneuflex", "finger")
         blocks = [
-            scenario.coil_fmu_block(coil, True),
-            scenario.coil_fmu_block(coil, False),
-            scenario.finger_fmu_block(finger),
+            coil_part.fmu_block(coil, True),
+            coil_part.fmu_block(coil, False),
+            finger_part.fmu_block(finger),
         ]
         return [build.build(block, force=args.force) for block in blocks]
 
@@ -143,8 +150,8 @@ def cmd_fmus(args: argparse.Namespace) -> int:
 
 
 def cmd_study(args: argparse.Namespace) -> int:
-    from .study import plot_success_map, study
-    from .study_store import summary
+    from cosim.study.runner import plot_success_map, study
+    from cosim.study.store import summary
 
     if args.workers is not None and args.workers < 1:
         raise CosimError(f"--workers expects a positive number, got {args.workers}")
@@ -166,7 +173,8 @@ def cmd_study(args: argparse.Namespace) -> int:
 
 
 def cmd_accuracy(args: argparse.Namespace) -> int:
-    from . import accuracy, results, stress
+    from cosim.assembly import results
+    from cosim.verification import accuracy, stress
 
     def log(msg: str) -> None:
         print(msg, flush=True)
@@ -224,7 +232,8 @@ def cmd_accuracy(args: argparse.Namespace) -> int:
 
 def cmd_magnetics(args: argparse.Namespace) -> int:
     """``cosim magnetics compare``: dipole vs finite-size forces and torques (issue 8)."""
-    from . import magnetics_compare, results
+    from cosim.analysis import magnetics_compare
+    from cosim.assembly import results
 
     out = Path(args.out) if args.out else Path("out") / "magnetics_compare.h5"
     ds = magnetics_compare.compare()
@@ -262,7 +271,7 @@ def parser() -> argparse.ArgumentParser:
     )
     r.add_argument(
         "--algorithm",
-        choices=("jacobi", "gauss-seidel", "jacobi-iterated", "gauss-seidel-iterated", "newton"),
+        choices=ALGORITHMS,
         help="co-simulation algorithm (docs/numerics.md); extrapolation, adaptive step etc.: --set master.KEY=VALUE",
     )
     r.add_argument("--step", type=float, help="macro step [s]")

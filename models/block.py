@@ -17,11 +17,20 @@ import casadi as ca
 
 @dataclass(frozen=True)
 class Var:
-    """A scalar model variable: ``name``, SI ``unit`` ("1" if dimensionless), text."""
+    """A scalar model variable: ``name``, SI ``unit`` ("1" if dimensionless), text.
+
+    For parameters, ``check`` is the physical range a value must lie in (``"positive"``,
+    ``"nonnegative"`` or ``""``: any finite value), and ``scene`` marks a parameter the scene
+    sets at instantiation (placement, gravity, a mounted load) rather than a parameter file.
+    These declarations are the parameter files' schema (:func:`cosim.parts.base.parameter_schema`),
+    so a parameter's name and unit are written once, here.
+    """
 
     name: str
     unit: str
     description: str = ""
+    check: str = ""
+    scene: bool = False
 
 
 @dataclass(frozen=True)

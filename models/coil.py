@@ -1,4 +1,4 @@
-"""Coil circuit with current dynamics and winding temperature (DESIGN §3.3).
+"""Coil circuit with current dynamics and winding temperature (docs/physics.md, "Coil circuit").
 
 States: current ``i`` [A] and winding temperature ``T`` [K]; input: drive
 voltage ``V`` [V].
@@ -10,10 +10,10 @@ voltage ``V`` [V].
 
 ``thermal=False`` builds the isothermal variant: no temperature state, the
 winding held at ``T_amb``.  Scenes use it only when the loader has shown that
-the resistance cannot drift by more than the scene's tolerance (DESIGN §4).
+the resistance cannot drift by more than the scene's tolerance (docs/physics.md, "Thermal-state omission").
 
 :func:`driven_block` is the same coil behind a current-controlled driver
-(DESIGN §3.3: finite bandwidth, voltage ceiling): input the current set-point
+(docs/physics.md, "Current-controlled driver": finite bandwidth, voltage ceiling): input the current set-point
 ``i_ref`` [A]; the driver applies ``V = clip(R(T) i + L ω_c (i_ref - i), ±V_max)``
 (feedback linearisation: unsaturated, ``L di/dt = L ω_c (i_ref - i)``, a
 first-order lag of bandwidth ω_c), then ``L di/dt = V - R(T) i`` as above.
@@ -31,18 +31,18 @@ from .magnetics import electromagnet_moment
 from .vec import fmax
 
 PARAMS = (
-    Var("R20", "Ohm", "winding resistance at 20 degC"),
-    Var("alpha", "1/K", "temperature coefficient of resistance"),
-    Var("L", "H", "inductance"),
-    Var("C_th", "J/K", "thermal capacity of the winding"),
-    Var("R_th", "K/W", "thermal resistance winding to ambient"),
-    Var("T_amb", "K", "ambient temperature"),
-    Var("T_limit", "K", "insulation class temperature limit"),
-    Var("turns", "1", "number of turns N"),
-    Var("area", "m2", "solenoid cross-section S"),
-    Var("core_remanence", "T", "core remanence B_r"),
-    Var("core_volume", "m3", "core volume"),
-    Var("core_current_scale", "A", "current scale i_ref of the core magnetisation law"),
+    Var("R20", "Ohm", "winding resistance at 20 degC", check="positive"),
+    Var("alpha", "1/K", "temperature coefficient of resistance", check="nonnegative"),
+    Var("L", "H", "inductance", check="positive"),
+    Var("C_th", "J/K", "thermal capacity of the winding", check="positive"),
+    Var("R_th", "K/W", "thermal resistance winding to ambient", check="positive"),
+    Var("T_amb", "K", "ambient temperature", check="positive"),
+    Var("T_limit", "K", "insulation class temperature limit", check="positive"),
+    Var("turns", "1", "number of turns N", check="positive"),
+    Var("area", "m2", "solenoid cross-section S", check="positive"),
+    Var("core_remanence", "T", "core remanence B_r", check="nonnegative"),
+    Var("core_volume", "m3", "core volume", check="nonnegative"),
+    Var("core_current_scale", "A", "current scale i_ref of the core magnetisation law", check="positive"),
 )
 
 OUTPUTS = (
@@ -55,9 +55,18 @@ OUTPUTS = (
 )
 
 
+GEOMETRY = (
+    Var("mass", "kg", "mass of coil and core (loads the finger it is mounted on)", check="nonnegative"),
+    Var("length", "m", "coil length along its axis", check="positive"),
+    Var("diameter", "m", "coil outer diameter", check="positive"),
+    Var("contact_radius", "m", "contact radius of the element (sphere contact model)", check="nonnegative"),
+)
+"""Coil properties outside the circuit equations (parameter-file values used by the mechanics,
+the contact law and the finite-size magnetics)."""
+
 DRIVER_PARAMS = (
-    Var("driver_bandwidth", "rad/s", "closed-loop bandwidth omega_c of the current driver"),
-    Var("voltage_max", "V", "voltage ceiling V_max of the current driver"),
+    Var("driver_bandwidth", "rad/s", "closed-loop bandwidth omega_c of the current driver", check="positive"),
+    Var("voltage_max", "V", "voltage ceiling V_max of the current driver", check="positive"),
 )
 """Extra parameters of :func:`driven_block` (scene values, not the coil's parameter file)."""
 
@@ -119,8 +128,11 @@ def _block(values: dict[str, float], thermal: bool, driven: bool) -> Block:
     if thermal:
         x = ca.SX.sym("x", 2)
         i, T = x[0], x[1]
-        states = (Var("i", "A", "coil current (state)"), Var("T", "K", "winding temperature (state)"))
-        x0 = (0.0, float(values["T_amb"]))
+        states: tuple[Var, ...] = (
+            Var("i", "A", "coil current (state)"),
+            Var("T", "K", "winding temperature (state)"),
+        )
+        x0: tuple[float, ...] = (0.0, float(values["T_amb"]))
     else:
         x = ca.SX.sym("x", 1)
         i, T = x[0], p["T_amb"]

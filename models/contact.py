@@ -1,4 +1,4 @@
-"""Unilateral spring-damper contact between element centres (DESIGN §3.5).
+"""Unilateral spring-damper contact between element centres (docs/physics.md, "Objects, table and contact").
 
 Two magnetic elements cannot interpenetrate: when their centre distance
 ``|r|`` falls below the contact distance ``d_c`` [m] a normal force pushes

@@ -1,4 +1,4 @@
-"""Lumped-parameter pneumatic soft finger (DESIGN §3.4, paper §III-A).
+"""Lumped-parameter pneumatic soft finger (docs/physics.md, "Pneumatic finger chain"; paper §III-A).
 
 A chain of ``n`` rigid segments of length ``l`` [m] joined by elastic joints,
 in the spirit of Pozzi et al. (ICRA 2018) for the RBO Hand 2 / PneuFlex
@@ -32,25 +32,28 @@ import casadi as ca
 from .block import Block, Var
 
 PARAMS = (
-    Var("segment_length", "m", "length of one segment"),
-    Var("segment_mass", "kg", "mass lumped at each node"),
-    Var("tip_mass", "kg", "mass of the element mounted at the tip node"),
-    Var("k_flex", "N.m/rad", "flexion stiffness per joint"),
-    Var("k_lat", "N.m/rad", "lateral stiffness per joint"),
-    Var("d_flex", "N.m.s/rad", "flexion damping per joint"),
-    Var("d_lat", "N.m.s/rad", "lateral damping per joint"),
+    Var("segment_length", "m", "length of one segment", check="positive"),
+    Var("segment_mass", "kg", "mass lumped at each node", check="positive"),
+    Var("tip_mass", "kg", "mass of the element mounted at the tip node", scene=True),
+    Var("k_flex", "N.m/rad", "flexion stiffness per joint", check="positive"),
+    Var("k_lat", "N.m/rad", "lateral stiffness per joint", check="positive"),
+    Var("d_flex", "N.m.s/rad", "flexion damping per joint", check="nonnegative"),
+    Var("d_lat", "N.m.s/rad", "lateral damping per joint", check="nonnegative"),
     Var("bend_per_pressure", "rad/Pa", "flexion rest angle per joint per unit pressure"),
-    Var("base_x", "m", "base position x"),
-    Var("base_y", "m", "base position y"),
-    Var("base_z", "m", "base position z"),
-    Var("base_yaw", "rad", "base rotation about world z"),
-    Var("gravity_x", "m/s2", "gravitational acceleration x"),
-    Var("gravity_y", "m/s2", "gravitational acceleration y"),
-    Var("gravity_z", "m/s2", "gravitational acceleration z"),
-    Var("axis_local_x", "1", "magnet axis in the tip frame, x"),
-    Var("axis_local_y", "1", "magnet axis in the tip frame, y"),
-    Var("axis_local_z", "1", "magnet axis in the tip frame, z"),
+    Var("base_x", "m", "base position x", scene=True),
+    Var("base_y", "m", "base position y", scene=True),
+    Var("base_z", "m", "base position z", scene=True),
+    Var("base_yaw", "rad", "base rotation about world z", scene=True),
+    Var("gravity_x", "m/s2", "gravitational acceleration x", scene=True),
+    Var("gravity_y", "m/s2", "gravitational acceleration y", scene=True),
+    Var("gravity_z", "m/s2", "gravitational acceleration z", scene=True),
+    Var("axis_local_x", "1", "magnet axis in the tip frame, x", scene=True),
+    Var("axis_local_y", "1", "magnet axis in the tip frame, y", scene=True),
+    Var("axis_local_z", "1", "magnet axis in the tip frame, z", scene=True),
 )
+
+SEGMENTS = Var("segments", "1", "number of segments n of the chain", check="positive")
+"""The chain's size: a parameter-file value that shapes the model (one FMU per segment count)."""
 
 XYZ = ("x", "y", "z")
 
@@ -96,7 +99,7 @@ def _dynamics(n: int) -> ca.Function:
     nodes, R_tip, J_omega = kinematics(q, p, n)
     M = ca.SX.zeros(2 * n, 2 * n)
     b = ca.SX.zeros(2 * n)
-    potential = 0
+    potential: Any = 0
     for k in range(1, n + 1):
         mk = p["segment_mass"] + (p["tip_mass"] if k == n else 0)
         J = ca.jacobian(nodes[k], q)

@@ -1,4 +1,4 @@
-"""Finite-size magnetic elements: exact fields of cylinders and current loops (DESIGN §3.1).
+"""Finite-size magnetic elements: exact fields of cylinders and current loops (docs/physics.md, "Validity of the dipole model").
 
 The point-dipole model of :mod:`cosim_models.magnetics` holds far from the
 elements; at contact distances it is off by tens of percent.  This module

@@ -1,4 +1,4 @@
-"""Magnetic elements as point dipoles (DESIGN §3.1, paper §II-B, §III-A, eqs. 3-6).
+"""Magnetic elements as point dipoles (docs/physics.md, "Point dipoles"; paper §II-B, §III-A, eqs. 3-6).
 
 Pure functions, backend-neutral (see :mod:`cosim_models.vec`): vectors are
 ``(3, ...)`` numpy arrays or CasADi 3-vectors.  Units: positions and offsets
@@ -15,6 +15,16 @@ from typing import Any
 
 from . import MU0
 from . import vec as v
+from .block import Var
+
+PERMANENT_MAGNET = (
+    Var("remanence", "T", "remanent flux density B_r", check="nonnegative"),
+    Var("diameter", "m", "cylinder diameter", check="positive"),
+    Var("height", "m", "cylinder height (along the magnetisation)", check="positive"),
+    Var("mass", "kg", "magnet mass", check="nonnegative"),
+    Var("contact_radius", "m", "contact radius of the element (sphere contact model)", check="nonnegative"),
+)
+"""The parameters of a cylindrical permanent magnet (its parameter file's schema)."""
 
 K_DIPOLE = MU0 / (4.0 * math.pi)
 """μ0/4π [T·m/A]."""
@@ -80,7 +90,7 @@ def electromagnet_moment(
 ) -> Any:
     """Signed moment along the coil axis [A·m²] of a cored electromagnet.
 
-    ``m = N·i·S + M_r·V_core·tanh(i / i_ref)`` with M_r = B_r/μ0 (DESIGN §3.1).
+    ``m = N·i·S + M_r·V_core·tanh(i / i_ref)`` with M_r = B_r/μ0 (docs/physics.md, "Magnet and electromagnet moments").
     The solenoid term is the paper's ``N i S``; the core term is the paper's
     remanence estimate ``M_r V`` made to follow the sign of the current and to
     vanish smoothly at ``i = 0`` (a soft core magnetises along the coil field),

@@ -1,4 +1,4 @@
-"""A thin plate carrying a magnet, resting on a table (DESIGN §3.5, paper §III-B).
+"""A thin plate carrying a magnet, resting on a table (docs/physics.md, "Objects, table and contact"; paper §III-B).
 
 A rigid body guided along the gap normal (world z): one translational degree
 of freedom, height ``z`` [m] of the plate's bottom face and its rate ``vz``
@@ -21,15 +21,15 @@ import casadi as ca
 from .block import Block, Var
 
 PARAMS = (
-    Var("mass", "kg", "plate mass including its magnet"),
-    Var("thickness", "m", "plate thickness"),
-    Var("magnet_height", "m", "height of the magnet on the plate"),
-    Var("x", "m", "plate position x (fixed)"),
-    Var("y", "m", "plate position y (fixed)"),
-    Var("table_z", "m", "table surface height"),
-    Var("table_stiffness", "N/m", "table contact stiffness"),
-    Var("table_damping", "N.s/m", "table contact damping"),
-    Var("gravity_z", "m/s2", "gravitational acceleration z"),
+    Var("mass", "kg", "plate mass including its magnet", check="positive"),
+    Var("thickness", "m", "plate thickness", check="positive"),
+    Var("magnet_height", "m", "height of the magnet on the plate", scene=True),
+    Var("x", "m", "plate position x (fixed)", scene=True),
+    Var("y", "m", "plate position y (fixed)", scene=True),
+    Var("table_z", "m", "table surface height", scene=True),
+    Var("table_stiffness", "N/m", "table contact stiffness", check="positive"),
+    Var("table_damping", "N.s/m", "table contact damping", check="nonnegative"),
+    Var("gravity_z", "m/s2", "gravitational acceleration z", scene=True),
 )
 
 OUTPUTS = (

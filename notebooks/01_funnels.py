@@ -40,7 +40,7 @@ import numpy as np
 from matplotlib import colors
 
 import cosim
-from cosim import scene as cosim_scene
+from cosim.config import scene as cosim_scene
 
 MODE = os.environ.get("COSIM_NOTEBOOK_MODE", "full")
 if MODE not in ("quick", "full"):

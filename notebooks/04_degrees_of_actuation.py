@@ -39,7 +39,7 @@ import matplotlib.pyplot as plt
 import numpy as np
 
 import cosim
-from cosim import scene as cosim_scene
+from cosim.config import scene as cosim_scene
 
 MODE = os.environ.get("COSIM_NOTEBOOK_MODE", "full")
 if MODE not in ("quick", "full"):

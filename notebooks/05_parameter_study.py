@@ -63,9 +63,11 @@ from matplotlib import colors
 from matplotlib.patches import Patch
 
 import cosim
-from cosim import params as cosim_params
-from cosim import scene as cosim_scene
-from cosim import study_store
+from cosim.config import params as cosim_params
+from cosim.config import scene as cosim_scene
+from cosim.core.events import first_crossing
+from cosim.study import store as study_store
+from cosim.study.feasible import feasible_region, hold_samples, limit_current
 
 MODE = os.environ.get("COSIM_NOTEBOOK_MODE", "full")
 if MODE not in ("quick", "full"):
@@ -351,21 +353,9 @@ toward = toward / np.linalg.norm(toward)
 attraction = h["magnetics__target_magnetic_force"].transpose("current", "time", "xyz").values @ toward  # [N]
 holding = np.min(attraction[:, t_hold > 0], axis=1)  # [N] weakest attraction over the hold
 
-
-def first_crossing(t, y, level):
-    """First time ``y`` reaches ``level`` (linear interpolation), NaN if never."""
-    k = np.flatnonzero(y >= level)
-    if not k.size:
-        return np.nan
-    k = int(k[0])
-    if k == 0:
-        return float(t[0])
-    return float(t[k - 1] + (t[k] - t[k - 1]) * (level - y[k - 1]) / (y[k] - y[k - 1]))
-
-
 tau = float(coil["C_th"]) * float(coil["R_th"])  # [s]
 print(f"thermal time constant C_th R_th = {tau / 60:.1f} min (at a fixed resistance)")
-limit_time = np.array([first_crossing(t_hold, T[j], T_LIMIT) for j in range(len(i_hold))])  # [s]
+limit_time = np.array([first_crossing(t_hold, T[j], T_LIMIT, "up") for j in range(len(i_hold))])  # [s]
 print(
     f"file {hold_h5}: {h.attrs['n_cases']} cases, hold {h.attrs['stop_time'] / 60:g} min; "
     f"class B {T_LIMIT - 273.15:g} degC, required holding force {F_REQUIRED:g} N"
@@ -380,21 +370,12 @@ for j, cur in enumerate(i_hold):
         f"{h['coil_current'].values[j, -1]:.3f} | {holding[j]:.2f}"
     )
 
-
-def interpolated_limit(x, y, level):
-    """The ``x`` where ``y`` (sampled on ascending ``x``) first reaches ``level``, NaN if never
-    (or already at the first sample)."""
-    k = np.flatnonzero(y >= level)
-    if not k.size or k[0] == 0:
-        return np.nan
-    k = int(k[0])
-    return float(x[k - 1] + (x[k] - x[k - 1]) * (level - y[k - 1]) / (y[k] - y[k - 1]))
-
-
-i_weak = interpolated_limit(i_hold, holding, F_REQUIRED)  # least current that holds [A]
+# the current limits on the hold study's grid (cosim.study.feasible.limit_current: NaN if never
+# reached, or already reached at the lowest current)
+i_weak = limit_current(i_hold, holding, F_REQUIRED)  # least current that holds [A]
 print(f"least current that holds the target with {F_REQUIRED:g} N: {i_weak * 1e3:.1f} mA (interpolated)")
-hold_end = {hold: int(np.searchsorted(t_hold, hold * 60 - 1e-9)) for hold in HOLDS}  # sample of D
-i_hot = {hold: interpolated_limit(i_hold, peak[:, n], T_LIMIT) for hold, n in hold_end.items()}  # [A]
+hold_end = dict(zip(HOLDS, hold_samples(t_hold, np.multiply(HOLDS, 60)), strict=True))  # sample of D
+i_hot = {hold: limit_current(i_hold, peak[:, n], T_LIMIT) for hold, n in hold_end.items()}  # [A]
 for hold, i in i_hot.items():
     print(
         f"hold of {hold:g} min: "
@@ -557,20 +538,27 @@ save(fig, "05_hold_temperature")
 # lines give the current window and the largest offset for each hold.
 
 # %%
-col = [int(np.argmin(np.abs(i_hold - c))) for c in currents]  # hold cases of the guidance currents
-if not np.allclose(i_hold[col], currents):
-    raise ValueError("the hold study must contain every current of the guidance study")
+# cosim.study.feasible: category 0 feasible, 1 guided but above class B, 2 guided but holds
+# < F_REQUIRED, 3 not guided; indexed [hold, offset, current]
+region = feasible_region(
+    guided=guided,
+    currents=currents,  # [A]
+    offsets=g["offset"].values,  # [m]
+    hold_currents=i_hold,  # [A]
+    hold_time=t_hold,  # [s]
+    temperature=T,  # [K]
+    attraction=attraction,  # [N]
+    holds=np.multiply(HOLDS, 60),  # [s]
+    temperature_limit=T_LIMIT,  # [K]
+    holding_force=F_REQUIRED,  # [N]
+)
 cmap = colors.ListedColormap(["#4daf4a", "#e41a1c", "#377eb8", "0.85"])
 fig, axes = plt.subplots(1, len(HOLDS), figsize=(5.5 * len(HOLDS), 5.5), layout="constrained")
-for ax, hold in zip(np.atleast_1d(axes), HOLDS, strict=True):
-    hot = peak[col, hold_end[hold]] >= T_LIMIT  # per guidance current
-    weak_c = holding[col] < F_REQUIRED
-    category = np.where(~guided, 3, np.where(hot, 1, np.where(weak_c, 2, 0)))
-    ax.pcolormesh(cx, cy, category, cmap=cmap, vmin=-0.5, vmax=3.5, edgecolors="w", linewidth=0.5)
-    fail = ~guided & (hot | weak_c)[None, :]
-    for k, j in zip(*np.nonzero(fail), strict=True):
+for n, (ax, hold) in enumerate(zip(np.atleast_1d(axes), HOLDS, strict=True)):
+    ax.pcolormesh(cx, cy, region.category[n], cmap=cmap, vmin=-0.5, vmax=3.5, edgecolors="w", linewidth=0.5)
+    for k, j in zip(*np.nonzero(region.hold_fails[n]), strict=True):
         ax.fill_between(cx[j : j + 2], cy[k], cy[k + 1], facecolor="none", edgecolor="0.5", hatch="//", lw=0)
-    for i, colour in ((i_hot[hold], "#e41a1c"), (i_weak, "#377eb8")):
+    for i, colour in ((region.hot_current[n], "#e41a1c"), (region.weak_current, "#377eb8")):
         x = column(i) if np.isfinite(i) else np.nan
         if np.isfinite(x):
             ax.axvline(x, color=colour, lw=1.5, ls="--")
@@ -589,18 +577,7 @@ for ax, hold in zip(np.atleast_1d(axes), HOLDS, strict=True):
     current_axis(ax)
     ax.set_ylabel("offset of the target [mm]")
     ax.set_title(f"feasible designs, hold of {hold:g} min", pad=14)
-    feasible = category == 0
-    window = currents[feasible.any(axis=0)]
-    reach = offsets[feasible.any(axis=1)]
-    print(
-        f"hold {hold:g} min: "
-        + (
-            f"feasible currents on the grid {window.min():g} to {window.max():g} A, offsets up to {reach.max():g} mm; "
-            f"{int(feasible.sum())} of {feasible.size} cells"
-            if feasible.any()
-            else "no feasible cell"
-        )
-    )
+    print(region.summary(n))
 fig.legend(
     handles=[
         Patch(color=cmap(0), label="feasible"),
@@ -646,4 +623,4 @@ save(fig, "05_feasible_region")
 # not a study over currents; the hold is simulated at a fixed contact geometry
 # (`long_hold`), not as the continuation of each guidance run; and at the
 # smallest offsets the magnets start a few millimetres apart, where the
-# point-dipole model is outside its validity (DESIGN §3.1).
+# point-dipole model is outside its validity (docs/physics.md, "Validity of the dipole model").

@@ -21,11 +21,11 @@
 # How fast it falls with the macro step $h$, and what a given accuracy costs,
 # is the subject of this notebook (docs/numerics.md).
 #
-# 1. **The linear test system** (`cosim.linear`, `models/testsystems.py`): two
+# 1. **The linear test system** (`cosim.verification.linear`, `models/testsystems.py`): two
 #    one-state FMUs whose coupling is a damped oscillator with a known
 #    analytic solution. Here the theory is clean: explicit Jacobi and
 #    Gauss-Seidel with extrapolation order $k$ converge with order $k + 1$.
-# 2. **The guidance scene** (`cosim.accuracy.run_accuracy`, the function
+# 2. **The guidance scene** (`cosim.verification.accuracy.run_accuracy`, the function
 #    behind `cosim accuracy guidance`): the finger, coil and magnet of
 #    notebook 2 against the monolithic reference (the same FMUs as one CVODE
 #    system). The work-precision diagram, the observed orders, and why they are
@@ -53,8 +53,9 @@ import numpy as np
 from matplotlib.ticker import NullFormatter
 
 import cosim
-from cosim import accuracy, linear, results
-from cosim.master import MasterSettings
+from cosim.assembly import results
+from cosim.master.master import MasterSettings
+from cosim.verification import accuracy, linear
 
 MODE = os.environ.get("COSIM_NOTEBOOK_MODE", "full")
 if MODE not in ("quick", "full"):
@@ -114,9 +115,9 @@ print(
 # is a model-exchange FMU integrated by CVODE at rtol $10^{-10}$, so what is
 # left is the coupling error. The error of a run is
 # $\max_t \max(|x_1 - x_1^\text{exact}|, |x_2 - x_2^\text{exact}|)$ over its
-# communication points (`cosim.linear.error`, dimensionless like $x$), the
+# communication points (`cosim.verification.linear.error`, dimensionless like $x$), the
 # observed order the least-squares slope of $\log e$ over $\log h$
-# (`cosim.accuracy.order`, the same fit as for the guidance scene below). The
+# (`cosim.verification.accuracy.order`, the same fit as for the guidance scene below). The
 # cell runs Jacobi and Gauss-Seidel with $k = 0, 1, 2$ at every step of
 # `LINEAR_STEPS` for 1 s and prints the errors and the fitted orders.
 
@@ -208,10 +209,10 @@ save(fig, "06_linear_orders")
 # %% [markdown]
 # ## (b) The guidance scene against the monolithic reference
 #
-# `cosim.accuracy.run_accuracy("guidance", ...)` runs every algorithm at every
+# `cosim.verification.accuracy.run_accuracy("guidance", ...)` runs every algorithm at every
 # macro step of the ladder (the largest step divided by powers of two) and
 # compares all outputs of the non-constant units with the monolithic
-# reference (`cosim.reference`: the same FMUs as one CVODE system, rtol
+# reference (`cosim.verification.reference`: the same FMUs as one CVODE system, rtol
 # 1e-10, no coupling). The error is the largest deviation over ports,
 # components and the common time grid $t_0 + k h_0$ ($h_0$ the largest step),
 # each port divided by its largest reference magnitude, so it is

@@ -54,8 +54,9 @@ import matplotlib.pyplot as plt
 import numpy as np
 
 import cosim
-from cosim import scene as cosim_scene
-from cosim import schedule_unit
+from cosim.config import scene as cosim_scene
+from cosim.core.events import crossing, first_crossing
+from cosim.schedule import replay as replay_mod
 
 MODE = os.environ.get("COSIM_NOTEBOOK_MODE", "full")
 if MODE not in ("quick", "full"):
@@ -80,17 +81,6 @@ def save(fig, name):
         FIGURES.mkdir(parents=True, exist_ok=True)
         fig.savefig(FIGURES / f"{name}.png", dpi=120, bbox_inches="tight")
         print(f"wrote {FIGURES / (name + '.png')}")
-
-
-def first_crossing(t, y, level):
-    """First time [s] at which ``y`` rises above ``level`` (linear interpolation); NaN if never."""
-    hit = np.flatnonzero(y > level)
-    if not len(hit):
-        return np.nan
-    k = int(hit[0])
-    if k == 0:
-        return float(t[0])
-    return float(t[k - 1] + (t[k] - t[k - 1]) * (level - y[k - 1]) / (y[k] - y[k - 1]))
 
 
 print(f"mode: {MODE}; figures: {'not written (quick mode)' if QUICK else FIGURES.resolve()}")
@@ -130,7 +120,7 @@ T_paper_peak = float(hold["baseline_peak_temperature"][kp])
 t_paper_bound = float(hold["baseline_limit_time"][kp])
 t_paper_class = float(hold["baseline_class_limit_time"][kp])
 V_paper = hold["baseline_coil_voltage"].values[kp]
-t_paper_vmax = first_crossing(th, V_paper, hs["voltage_max"])
+t_paper_vmax = first_crossing(th, V_paper, hs["voltage_max"], "up")  # [s], NaN: never
 i_opt = hold["coil_current"].values[held]
 V_opt = hold["coil_voltage"].values[held]
 
@@ -281,7 +271,7 @@ print(
     f"replay: {hold_replay_time:.2f} s, status {hold_run.attrs['status']}, {hold_run.attrs['macro_steps']} macro "
     f"steps of {hold_run.attrs['macro_step']:g} s"
 )
-for line in schedule_unit.report_lines(hold_run):
+for line in replay_mod.report_lines(hold_run):
     print(line)
 print(
     f"largest |co-simulation - prediction| over the whole run: current "
@@ -398,12 +388,9 @@ k_gap = int(np.argmax(np.abs(gap_diff)))
 # the prediction's landing: its first contact if it touches before the arrival time, else the
 # arrival time itself (gap at the arrival within the collocation error of zero)
 g_pred, v_pred = soft["gap"].values, soft["approach_speed"].values
-hit = np.flatnonzero(g_pred <= 0.0)
-if len(hit) and hit[0] > 0:
-    k = int(hit[0])
-    w = g_pred[k - 1] / (g_pred[k - 1] - g_pred[k])
-    t_land = float(tsd[k - 1] + w * (tsd[k] - tsd[k - 1]))
-    v_land = float(v_pred[k - 1] + w * (v_pred[k] - v_pred[k - 1]))
+land = crossing(tsd, g_pred)  # the gap reaching 0 (cosim.core.events)
+if land.index > 0:
+    t_land, v_land = land.time, land.interpolate(v_pred)
 else:
     t_land, v_land = float(tsd[-1]), float(v_pred[-1])
 E_run = float(
@@ -447,7 +434,7 @@ print(
     f"{float(soft['baseline_approach_speed'][ka]) / v_land:.1f} x slower (prediction)"
 )
 print(f"replay through the FMU co-simulation: {soft_replay_time:.1f} s, status {soft_run.attrs['status']}")
-for line in schedule_unit.report_lines(soft_run):
+for line in replay_mod.report_lines(soft_run):
     print(line)
 print(
     f"largest gap discrepancy {abs(gap_diff[k_gap]) * 1e3:.3g} mm at t = {trs[within][k_gap] * 1e3:.1f} ms; "

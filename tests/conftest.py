@@ -1,6 +1,6 @@
 """Shared fixtures: parameter values, blocks and their FMUs (built once per session).
 
-FMU builds are cached by content hash in ``<repo>/fmus`` (see :mod:`cosim.build`),
+FMU builds are cached by content hash in ``<repo>/fmus`` (see :mod:`cosim.assembly.build`),
 so a session after the first only pays for loading them.
 """
 
@@ -16,7 +16,8 @@ from cosim_models import coil as coil_model
 from cosim_models import finger as finger_model
 from cosim_models.block import Block
 
-from cosim import build, params
+from cosim.assembly import build
+from cosim.config import params
 
 
 @dataclass(frozen=True)
@@ -39,7 +40,7 @@ def finger_values(
     axis_local: tuple[float, float, float] = (0.0, 0.0, -1.0),
     tip_mass: float | None = None,
 ) -> dict[str, float]:
-    """The finger block's values, as :func:`cosim.scenario._finger_values` assembles them.
+    """The finger block's values, as :func:`cosim.parts.finger.scene_values` assembles them.
 
     ``tip_mass`` defaults to the mass of the paper's coil (the coil mounted at the tip).
     """

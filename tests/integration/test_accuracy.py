@@ -6,12 +6,13 @@ import dataclasses
 
 import numpy as np
 import pytest
-import xarray as xr
 from cosim_models import testsystems
 
-from cosim import accuracy, cli, linear, reference, results, scenario
-from cosim import scene as scene_mod
-from cosim.master import apply_scene_settings
+from cosim import cli
+from cosim.assembly import builder, results
+from cosim.config import scene as scene_mod
+from cosim.master.master import apply_scene_settings
+from cosim.verification import accuracy, linear, reference
 
 pytestmark = pytest.mark.slow
 
@@ -20,7 +21,7 @@ pytestmark = pytest.mark.slow
 def tight_guidance():
     """The guidance scene with its units integrated at rtol 1e-9 (unit integration error << coupling error)."""
     sc = scene_mod.load("guidance", {"master.rtol": 1e-9})
-    a = scenario.assemble(sc)
+    a = builder.assemble(sc)
     yield sc, a
     for u in a.units:
         u.close()
@@ -81,7 +82,7 @@ def test_adaptive_master_with_global_tolerance_meets_it_against_the_reference_th
     # the whole guidance approach, impact and rest (contact at 104.3 ms), the scene's own unit rtol
     # (the passes tighten it); local control misses these tolerances by 1.8x and 2.5x (docs/numerics.md)
     sc = scene_mod.load("guidance")
-    a = scenario.assemble(sc)
+    a = builder.assemble(sc)
     try:
         base = apply_scene_settings(dataclasses.replace(a.settings), sc.master)
         ref = reference.from_assembly(a, 1e-3 * np.arange(151), 1e-10)
@@ -162,4 +163,9 @@ def test_cosim_accuracy_writes_dataset_plot_and_table(tmp_path, capsys):
     assert "| algorithm | observed order | error / tolerance (adaptive) |" in md and "gauss-seidel x1" in md
     for var in ds.data_vars.values():
         assert "units" in var.attrs and "long_name" in var.attrs
-    assert isinstance(ds, xr.Dataset)
+    assert (ds["status"].values == "ok").all()
+    # the observed order of a fixed-step row is the slope of log error over log mean step
+    for a in ("jacobi x0", "gauss-seidel x1"):
+        e, h = ds["error"].sel(algorithm=a).values, ds["mean_step"].sel(algorithm=a).values
+        slope = np.log(e[1] / e[0]) / np.log(h[1] / h[0])
+        assert float(ds["order"].sel(algorithm=a)) == pytest.approx(slope, rel=1e-9)

@@ -1,4 +1,4 @@
-"""The current-driven coil (DESIGN §3.3) in a co-simulation: the paper's constant 0.41 A held on the
+"""The current-driven coil (docs/physics.md, "Current-controlled driver") in a co-simulation: the paper's constant 0.41 A held on the
 long_hold scene, the driver's voltage ceiling, the thermal-omission bound, the cut policy and the
 scene keys (docs/scenes.md)."""
 
@@ -12,11 +12,14 @@ import pytest
 from cosim_models.coil import resistance
 
 import cosim
-from cosim import cli, params, schedule
-from cosim import scene as scene_mod
+from cosim import cli
+from cosim.assembly.builder import assemble
+from cosim.parts.coil import current_drive_bound
+from cosim.config import params
+from cosim.config import scene as scene_mod
 from cosim.errors import CosimError, InputError
-from cosim.scenario import assemble, current_drive_bound
-from cosim.schedule_unit import attach_schedule
+from cosim.schedule import optimise as schedule
+from cosim.schedule.replay import attach_schedule
 
 I_REF = 0.41  # [A], the paper's constant current
 CURRENT = {  # the long_hold coil behind a current driver (the scene's voltage removed)

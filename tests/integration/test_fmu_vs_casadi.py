@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 from fmpy import read_model_description
 
-from cosim.adapters import FmuModelExchangeUnit
+from cosim.units import FmuModelExchangeUnit
 
 pytestmark = pytest.mark.slow
 
@@ -110,7 +110,7 @@ def test_fmu_matches_casadi_function_with_tuned_parameters(
 # Regression: CasADi's DaeBuilder.export_fmu prints start values with 6 significant
 # digits (bend_per_pressure = 1.3089969389957472e-05 became 1.309e-05, tip_mass
 # 0.052000000000000005 became 0.052), and a unit created without parameter overrides
-# uses those start values; cosim.build must restore them exactly.
+# uses those start values; cosim.assembly.build must restore them exactly.
 _CASES = ["coil", "coil_isothermal", "finger"]
 
 

@@ -10,7 +10,7 @@ import pytest
 import xarray as xr
 
 import cosim
-from cosim import results
+from cosim.assembly import results
 
 pytestmark = pytest.mark.slow
 

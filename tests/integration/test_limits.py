@@ -1,4 +1,4 @@
-"""The thermal-limit policy of a coil (DESIGN §3.3): flag, stop or cut; always visible."""
+"""The thermal-limit policy of a coil (docs/physics.md, "Thermal limits"): flag, stop or cut; always visible."""
 
 from __future__ import annotations
 

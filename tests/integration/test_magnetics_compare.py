@@ -9,7 +9,9 @@ import pytest
 import xarray as xr
 from cosim_models import finite as fin
 
-from cosim import cli, magnetics_compare, results
+from cosim import cli
+from cosim.analysis import magnetics_compare
+from cosim.assembly import results
 
 COARSE = fin.Mesh(magnet_cells=8, core_cells=8, loop_segments=12)
 

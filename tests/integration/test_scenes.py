@@ -13,9 +13,11 @@ from cosim_models import MU0
 from cosim_models.magnetics import cylinder_volume, electromagnet_moment, permanent_magnet_moment
 
 import cosim
-from cosim import calibrate, outcomes, scenario
-from cosim import scene as scene_mod
+from cosim.analysis import calibrate
+from cosim.assembly import builder
+from cosim.config import scene as scene_mod
 from cosim.errors import InputError
+from cosim.parts import plate as plate_part
 
 pytestmark = pytest.mark.slow
 
@@ -40,7 +42,7 @@ def test_funnel_with_fixed_orientation_also_descends():
 # ---------------------------------------------------------------- noncontact (§III-B)
 @pytest.fixture(scope="module")
 def noncontact_assembly():
-    return scenario.assemble(scene_mod.load("noncontact"))
+    return builder.assemble(scene_mod.load("noncontact"))
 
 
 def _lift_inputs(assembly):
@@ -63,7 +65,7 @@ def _lift_inputs(assembly):
 
 def test_ucore_threshold_closed_form(noncontact_assembly):
     coil, _, i, mg, _, _ = _lift_inputs(noncontact_assembly)
-    thresholds, weight, info = outcomes.lift_thresholds(noncontact_assembly)
+    thresholds, weight, info = plate_part.lift_thresholds(noncontact_assembly)
     assert weight == pytest.approx(mg, rel=1e-12)
     expected = math.sqrt(MU0 * coil["turns"] ** 2 * i**2 * 1e-4 / (4 * mg))  # A_g = 1 cm^2
     assert thresholds["ucore"] + info["min_gap"] == pytest.approx(expected, rel=1e-6)
@@ -71,7 +73,7 @@ def test_ucore_threshold_closed_form(noncontact_assembly):
 
 def test_dipole_threshold_closed_form(noncontact_assembly):
     coil, mag, _, mg, m1, m2 = _lift_inputs(noncontact_assembly)
-    thresholds, _, _ = outcomes.lift_thresholds(noncontact_assembly)
+    thresholds, _, _ = plate_part.lift_thresholds(noncontact_assembly)
     # coaxial dipoles: F = 3 mu0 m1 m2 / (2 pi d^4)
     d = (3 * MU0 * m1 * m2 / (2 * math.pi * mg)) ** 0.25
     assert thresholds["dipole"] == pytest.approx(d - coil["contact_radius"] - mag["contact_radius"], rel=1e-6)
@@ -91,7 +93,7 @@ def test_paper_claim_of_lift_from_6cm_does_not_hold():
 @pytest.mark.parametrize("law", ["ucore", "dipole"])
 @pytest.mark.parametrize("factor,lifts", [(0.8, True), (1.25, False)])
 def test_plate_lifts_below_threshold_and_stays_above(noncontact_assembly, law, factor, lifts):
-    thresholds, _, _ = outcomes.lift_thresholds(noncontact_assembly)
+    thresholds, _, _ = plate_part.lift_thresholds(noncontact_assembly)
     gap = factor * thresholds[law]
     ds = cosim.run(
         "noncontact",
@@ -122,7 +124,7 @@ def test_abduction_settles_at_the_calibrated_4_3_cm():
 
 def test_calibration_reproduces_the_parameter_file():
     cal = calibrate.calibrate_lateral_stiffness(bracket=(0.35, 0.5))
-    from cosim import params
+    from cosim.config import params
 
     k_file = params.load("pneuflex_abduction", "finger").values["k_lat"]
     assert cal["tip_distance"] == pytest.approx(0.043, abs=1e-9)
@@ -155,7 +157,7 @@ def test_thin_object_holding_force():
     assert 2 * 0.5 * f_star == pytest.approx(0.020 * 9.80665, rel=1e-6)
 
 
-# ---------------------------------------------------------------- pruning (DESIGN §4)
+# ---------------------------------------------------------------- pruning (docs/physics.md, "Thermal-state omission")
 def test_omitting_the_thermal_state_when_the_bound_allows():
     full = cosim.run("guidance", stop_time=0.02)
     om = cosim.run(
@@ -183,16 +185,16 @@ def test_omission_is_refused_when_the_drift_is_not_negligible():
 
 def test_auto_keeps_the_state_and_says_why():
     scene = scene_mod.load("guidance", {"parts.coil.thermal": "auto", "parts.coil.drift_tolerance": 1e-5})
-    a = scenario.assemble(scene)
+    a = builder.assemble(scene)
     assert a.omitted_parts == []
     assert a.omission_bounds["coil.thermal_state"]["decision"].startswith("kept: resistance drift bound")
 
 
 def test_scenes_carry_only_their_parts():
-    a = scenario.assemble(scene_mod.load("noncontact"))
+    a = builder.assemble(scene_mod.load("noncontact"))
     assert sorted(u.name for u in a.units) == ["magnetics", "n52", "palm_coil", "plate"]
     assert not any(f.startswith("finger") for f in (b.path.name for b in a.fmus.values()))
-    g = scenario.assemble(scene_mod.load("guidance"))
+    g = builder.assemble(scene_mod.load("guidance"))
     assert sum(name.startswith("finger") for name in (b.path.name for b in g.fmus.values())) == 1
 
 

@@ -12,7 +12,9 @@ from cosim_models.magnetics import dipole_force, electromagnet_moment
 from scipy.optimize import brentq
 
 import cosim
-from cosim import cli, params, results
+from cosim import cli
+from cosim.assembly import results
+from cosim.config import params
 
 pytestmark = pytest.mark.slow
 

@@ -8,9 +8,10 @@ import numpy as np
 import pytest
 import xarray as xr
 
-from cosim import scenario, scene
+from cosim.assembly import builder
+from cosim.config import scene
 from cosim.errors import CosimError
-from cosim.schedule_unit import ScheduleUnit, attach_schedule
+from cosim.schedule.replay import ScheduleUnit, attach_schedule
 
 NODES = np.array([0.0, 0.005, 0.010, 0.020])  # [s]
 VOLTS = np.array([1.0, 3.0, -2.0])  # [V]
@@ -64,11 +65,11 @@ def test_replayed_current_matches_the_analytic_solution(algorithm):
     """L di/dt = V - R i with piecewise-constant V: i is exponential on each interval.  A schedule
     shifted by one macro step would be off by ~ΔV/R (1 - exp(-h R/L)) ≈ 0.02 A here."""
     sc = _coil_only(algorithm)
-    asm = scenario.assemble(sc)
+    asm = builder.assemble(sc)
     asm.settings.order = ("schedule", "coil")  # attach_schedule must still put itself last
     attach_schedule(asm, _schedule(), "coil")
     assert asm.settings.order == ("coil",)
-    res = scenario.simulate(asm)
+    res = builder.simulate(asm)
     t = res.time
     i = res.outputs["coil.current"][:, 0]
     p = asm.parameter_sets["coil"].values
@@ -88,10 +89,10 @@ def test_replayed_current_matches_the_analytic_solution(algorithm):
 
 
 def test_misaligned_grid_and_iterated_coupling_are_refused():
-    asm = scenario.assemble(_coil_only("gauss-seidel"))
+    asm = builder.assemble(_coil_only("gauss-seidel"))
     bad = _schedule().assign_coords(node_time=("node", NODES + 1e-4))
     with pytest.raises(CosimError, match="not a communication point"):
         attach_schedule(asm, bad, "coil")
-    asm = scenario.assemble(_coil_only("gauss-seidel-iterated"))
+    asm = builder.assemble(_coil_only("gauss-seidel-iterated"))
     with pytest.raises(CosimError, match="jacobi or gauss-seidel"):
         attach_schedule(asm, _schedule(), "coil")

@@ -1,10 +1,11 @@
-"""The stress suite (cosim.stress): every case ends as its expected outcome says."""
+"""The stress suite (cosim.verification.stress): every case ends as its expected outcome says."""
 
 from __future__ import annotations
 
 import pytest
 
-from cosim import cli, stress
+from cosim import cli
+from cosim.verification import stress
 
 pytestmark = pytest.mark.slow
 

@@ -18,9 +18,11 @@ import pytest
 import xarray as xr
 
 import cosim
-from cosim import cli, params, results
-from cosim.study import study
-from cosim.study_store import summary
+from cosim import cli
+from cosim.assembly import results
+from cosim.config import params
+from cosim.study.runner import study
+from cosim.study.store import summary
 
 STOP = 0.09  # s: contact at 33-82 ms at 20 and 24 mm, none (yet) at 27.2 and 33 mm
 STEP = 1e-3  # s: twice the scene's macro step, for speed (these tests check the study machinery)

@@ -6,8 +6,10 @@ import dataclasses
 
 import pytest
 
-from cosim import build, params, scenario
+from cosim.assembly import build
+from cosim.config import params
 from cosim.errors import BuildError
+from cosim.parts import coil as coil_part
 
 
 @pytest.fixture(scope="module")
@@ -16,7 +18,7 @@ def coil_pset():
 
 
 def test_build_is_cached_and_valid(coil_pset):
-    block = scenario.coil_fmu_block(coil_pset)
+    block = coil_part.fmu_block(coil_pset)
     first = build.build(block)
     mtime = first.path.stat().st_mtime_ns
     again = build.build(block)
@@ -25,10 +27,10 @@ def test_build_is_cached_and_valid(coil_pset):
 
 
 def test_hash_changes_with_parameters_and_options(coil_pset):
-    block = scenario.coil_fmu_block(coil_pset)
+    block = coil_part.fmu_block(coil_pset)
     changed = dataclasses.replace(block, p0=(block.p0[0] * 1.01, *block.p0[1:]))
     assert build.content_hash(changed) != build.content_hash(block)
-    iso = scenario.coil_fmu_block(coil_pset, thermal=False)
+    iso = coil_part.fmu_block(coil_pset, thermal=False)
     assert build.content_hash(iso) != build.content_hash(block)
 
 
@@ -36,6 +38,6 @@ def test_missing_compiler_is_a_one_line_error(coil_pset, monkeypatch, tmp_path):
     monkeypatch.setenv("COSIM_FMU_DIR", str(tmp_path))
     monkeypatch.setattr(build.shutil, "which", lambda name: None)
     with pytest.raises(BuildError) as info:
-        build.build(scenario.coil_fmu_block(coil_pset))
+        build.build(coil_part.fmu_block(coil_pset))
     msg = str(info.value)
     assert "gcc" in msg and "install" in msg and "\n" not in msg

@@ -11,7 +11,7 @@ from cosim_models.coil import block as coil_model_block
 from cosim_models.coil import driven_block, resistance
 from cosim_models.magnetics import electromagnet_moment, remanent_magnetisation
 
-from cosim.adapters import FmuModelExchangeUnit
+from cosim.units import FmuModelExchangeUnit
 
 VOLTAGE = 12.0  # [V]
 
@@ -134,7 +134,7 @@ def test_resistance_law_reference_point(coil_values) -> None:  # type: ignore[no
     )
 
 
-# ------------------------------------------------------------------ current-controlled driver (DESIGN §3.3)
+# ------------------------------------------------------------------ current-controlled driver (docs/physics.md, "Current-controlled driver")
 
 I_REF = 0.41  # [A], the paper's constant current
 
@@ -142,8 +142,8 @@ I_REF = 0.41  # [A], the paper's constant current
 def _driven_unit(values: dict[str, float], bandwidth: float, v_max: float, thermal: bool):  # type: ignore[no-untyped-def]
     """The current-driven coil FMU (built from neutral driver values, as the scenes do) with the
     driver parameters set at instantiation."""
-    from cosim import build
-    from cosim.scenario import DRIVER_FMU_VALUES
+    from cosim.assembly import build
+    from cosim.parts.coil import DRIVER_FMU_VALUES
 
     fmu_block = driven_block({**values, **DRIVER_FMU_VALUES}, thermal=thermal)
     block = driven_block({**values, "driver_bandwidth": bandwidth, "voltage_max": v_max}, thermal=thermal)

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 from cosim_models import finger as finger_model
 
-from cosim.scenario import finger_equilibrium
+from cosim.parts.finger import equilibrium as finger_equilibrium
 
 
 def _p_dict(values: dict[str, float]) -> dict[str, float]:

@@ -15,7 +15,7 @@ from scipy.integrate import quad
 from scipy.spatial.transform import Rotation
 from scipy.special import j1
 
-from cosim import params
+from cosim.config import params
 
 FINE = fin.Mesh(magnet_cells=4096, core_cells=512, loop_segments=48)
 
@@ -131,7 +131,7 @@ def test_near_far_field_deviation_is_the_octupole_correction(n52):
 
 def _world_forces(src, tgt, m_src, m_tgt, r, u_src, u_tgt, mesh):
     """Force [N] and torque [N·m] on the target (world frame), by the unit's own pose reduction."""
-    from cosim.finite_block import pair_world
+    from cosim.units.finite import pair_world
 
     f, t, _ = pair_world(src, tgt, r, u_src, u_tgt, m_src, m_tgt, mesh)
     return f, t

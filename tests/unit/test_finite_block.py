@@ -11,10 +11,10 @@ import numpy as np
 import pytest
 from cosim_models import MU0
 
-from cosim import finite_block as fb
-from cosim import finite_map as fm
-from cosim import params
-from cosim.magnetic_block import magnetics_unit
+from cosim.config import params
+from cosim.units import finite as fb
+from cosim.units import finite_map as fm
+from cosim.units.magnetics import magnetics_unit
 
 K, C = 2e4, 20.0  # contact stiffness [N/m] and damping [N·s/m]
 

@@ -19,7 +19,7 @@ from cosim_models.magnetics import (
     permanent_magnet_moment,
 )
 
-from cosim.magnetic_block import Element, magnetics_unit
+from cosim.units.magnetics import Element, magnetics_unit
 
 # the paper's magnet: 1 T, 10 mm x 5 mm -> m ~ 0.31 A.m2; the coil ~ 1 A.m2
 M_SCALE = permanent_magnet_moment(1.0, cylinder_volume(0.010, 0.005))

@@ -1,6 +1,6 @@
 """Co-simulation FMUs (FMI 2.0 by pythonfmu, FMI 3.0 by pythonfmu3) stepped with doStep, coupled with our FMUs.
 
-Unit b of the split oscillator (cosim.linear) is replaced by a co-simulation FMU whose
+Unit b of the split oscillator (cosim.verification.linear) is replaced by a co-simulation FMU whose
 doStep advances the exact solution of x' = a x + b u for the input held over the step
 (cosim_models.testsystems.cs_slave_source); unit a stays the CasADi-built model-exchange FMU.
 """
@@ -11,10 +11,10 @@ import numpy as np
 import pytest
 from cosim_models import testsystems
 
-from cosim import linear
-from cosim.cosim_fmu import FmuCoSimulationUnit
 from cosim.errors import CosimError
-from cosim.master import MasterSettings
+from cosim.master.master import MasterSettings
+from cosim.units.fmu_cs import FmuCoSimulationUnit
+from cosim.verification import linear
 
 OSC = linear.Oscillator(lam=0.5, omega=2 * np.pi, x10=1.0, x20=0.3)
 

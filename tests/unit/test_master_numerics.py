@@ -1,4 +1,4 @@
-"""Building blocks of the master (cosim.algorithms): extrapolation, input polynomials, step-map sensitivity."""
+"""Building blocks of the master (cosim.core.algorithms): extrapolation, input polynomials, step-map sensitivity."""
 
 from __future__ import annotations
 
@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
-from cosim.algorithms import InputPolynomial, PortScale, lagrange_weights, step_map_sensitivity
+from cosim.core.algorithms import InputPolynomial, PortScale, lagrange_weights, step_map_sensitivity
 
 
 @pytest.mark.parametrize("n", [1, 2, 3])

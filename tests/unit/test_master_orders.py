@@ -13,9 +13,9 @@ import json
 import numpy as np
 import pytest
 
-from cosim import linear
 from cosim.errors import CosimError
-from cosim.master import MasterSettings
+from cosim.master.master import MasterSettings
+from cosim.verification import linear
 
 OSC = linear.Oscillator(lam=0.5, omega=2 * np.pi)
 STEPS = (0.01, 0.005, 0.0025)

@@ -5,15 +5,15 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from cosim import scenario
-from cosim import scene as scene_mod
-from cosim.algorithms import InputPolynomial
-from cosim.master import Master, MasterSettings
+from cosim.assembly import builder
+from cosim.config import scene as scene_mod
+from cosim.core.algorithms import InputPolynomial
+from cosim.master.master import Master, MasterSettings
 
 
 @pytest.fixture(scope="module")
 def assembly():
-    a = scenario.assemble(scene_mod.load("guidance"))
+    a = builder.assemble(scene_mod.load("guidance"))
     yield a
     for u in a.units:
         u.close()
@@ -48,7 +48,7 @@ def test_master_step_repeated_after_rollback_is_bit_identical(assembly):
         algorithm="gauss-seidel", step=5e-4, stop_time=0.01, order=("coil", "finger"), extrapolation=1
     )
     master = Master(assembly.units, assembly.connections, settings, assembly.fixed_inputs)
-    master._start()
+    master.start()
     for k in range(4):  # some history for the extrapolation
         master._accept((k + 1) * 5e-4, 5e-4, master._advance(k * 5e-4, 5e-4))
     saved = master._save()

@@ -11,7 +11,7 @@ from typing import Any
 import pytest
 from cosim_models import PARAMETERS_DIR
 
-from cosim import params
+from cosim.config import params
 from cosim.errors import InputError
 
 
@@ -59,7 +59,7 @@ def test_bundled_coil_is_converted_to_si() -> None:
     assert v["T_limit"] == pytest.approx(403.15, rel=1e-15)
     assert v["mass"] == pytest.approx(0.052, rel=1e-14)
     assert v["contact_radius"] == pytest.approx(0.01, rel=1e-14)
-    assert set(v) == set(params.COIL)
+    assert set(v) == set(params.SCHEMAS["coil"])
     assert pset.units["C_th"] == "J/K"
     assert all(s.strip() for s in pset.sources.values())
     assert pset.name == "paper_coil"

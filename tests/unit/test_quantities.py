@@ -6,8 +6,8 @@ import math
 
 import pytest
 
-from cosim import quantities
-from cosim.quantities import UnitError, compatible, parse, to_si
+from cosim.core import quantities
+from cosim.core.quantities import UnitError, compatible, parse, to_si
 
 
 @pytest.mark.parametrize(

@@ -8,9 +8,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from cosim import params
+from cosim.config import params
 from cosim.errors import InputError
-from cosim.study_schema import load
+from cosim.study.schema import load
 
 HEAD = """
 [study]

@@ -1,0 +1,7 @@
+"""Batch studies: :mod:`~cosim.study.schema` (study files: grid, case list, Latin hypercube),
+:mod:`~cosim.study.runner` (:func:`~cosim.study.runner.study`: process pool or Dask, resumable),
+:mod:`~cosim.study.store` (the per-case store and the study dataset) and
+:mod:`~cosim.study.feasible` (the feasible design region of a guidance and a hold study).
+
+``cosim.study`` at the top level is the function :func:`cosim.study.runner.study` (the public
+entry point); import the modules as ``from cosim.study import runner``."""

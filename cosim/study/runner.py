@@ -1,0 +1,565 @@
+"""Batch studies: parameter sweeps of a scene on a process pool or a Dask cluster (docs/studies.md).
+
+``cosim.study("studies/guidance_current_offset.toml", out="out/s.h5")`` loads
+and validates the study (:mod:`cosim.study.schema`), checks the metrics and
+time series against a two-step run of the base scene (which also builds the
+FMUs, so workers only load them from ``fmus/``), then runs the cases:
+in-process for one worker, on a local process pool by default, or on Dask
+distributed when a scheduler address is given (``"local"`` starts a
+LocalCluster on the loopback interface).
+
+Nothing is lost and nothing is computed twice: every finished case is written
+at once, atomically, to its own small netCDF file in the journal directory
+``OUT.h5.cases/``; the study file ``OUT.h5`` is rewritten from the journal
+(atomically: a complete file or the previous one, never a torn one) at the
+start, every few seconds and at the end, with ``status = "pending"`` for cases
+not run yet.  Rerunning the same command skips every case found in ``OUT.h5``
+or in the journal.  When every case is done the journal is removed.
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import math
+import multiprocessing
+import os
+import signal
+import sys
+import threading
+import time
+import tomllib
+from collections import deque
+from collections.abc import Callable, Iterable
+from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
+from concurrent.futures.process import BrokenProcessPool
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import xarray as xr
+
+from cosim import api
+from cosim.assembly import builder
+from cosim.config import scene as scene_mod
+from cosim.core.quantities import UnitError, to_si
+from cosim.errors import CosimError, InputError
+from cosim.study import store
+from cosim.study.schema import Study, check_overrides
+from cosim.study.schema import load as load_study
+
+SNAPSHOT_SECONDS = 5.0
+"""Longest time between two rewrites of the study file while cases finish (the journal has them all)."""
+MAX_ATTEMPTS = 3
+"""A case whose worker process dies this many times is recorded as failed."""
+
+
+@dataclass(frozen=True)
+class CaseSpec:
+    """Everything a worker needs to run one case (no paths: the scene travels as text)."""
+
+    index: int
+    scene_text: str
+    scene_source: str
+    overrides: dict[str, Any]
+    algorithm: str | None
+    step: float | None
+    stop_time: float | None
+    metrics: tuple[str, ...]
+    series: tuple[str, ...]
+    times: tuple[float, ...]
+
+
+def _failed(index: int, message: str, wall_time: float = math.nan) -> dict[str, Any]:
+    return {
+        "index": index,
+        "status": "failed",
+        "message": message,
+        "wall_time": wall_time,
+        "metrics": {},
+        "series": {},
+    }
+
+
+def decimate(ds: xr.Dataset, name: str, times: np.ndarray) -> np.ndarray:
+    """``ds[name]`` at ``times``: the recorded sample where a time is on the run's grid
+    (to 1e-9 of a step), linear interpolation between samples otherwise, NaN after the run's end."""
+    t = ds["time"].values
+    data = ds[name].transpose("time", ...).values.astype(float)
+    out = np.full((len(times),) + data.shape[1:], np.nan)
+    if len(t) == 0:
+        return out
+    h = float(t[1] - t[0]) if len(t) > 1 else 1.0
+    inside = (times >= t[0] - 1e-9 * h) & (times <= t[-1] + 1e-9 * h)
+    flat, res = data.reshape(len(t), -1), out.reshape(len(times), -1)
+    for j in range(flat.shape[1]):
+        res[inside, j] = np.interp(times[inside], t, flat[:, j])
+    k = np.clip(np.searchsorted(t, times), 0, len(t) - 1)
+    for cand in (k, np.clip(k - 1, 0, len(t) - 1)):
+        hit = inside & (np.abs(t[cand] - times) <= 1e-9 * h)
+        res[hit] = flat[cand[hit]]
+    return out
+
+
+def _case_settings(
+    meta: dict[str, Any], overrides: dict[str, Any]
+) -> tuple[str | None, float | None, float | None]:
+    """The algorithm, step and stop time a case runs with: the study's, unless the case itself sets
+    the scene key (a swept ``master.algorithm``, ``master.step`` or ``scene.stop_time``: None lets the
+    case's own value stand)."""
+    return (
+        None if "master.algorithm" in overrides else meta["algorithm"],
+        None if "master.step" in overrides else meta["step"],
+        None if "scene.stop_time" in overrides else meta["stop_time"],
+    )
+
+
+def run_case(spec: CaseSpec) -> dict[str, Any]:
+    """Run one case (in a worker); never raises for a case's own failure: it is recorded."""
+    t0 = time.perf_counter()
+    try:
+        raw = scene_mod.apply_overrides(tomllib.loads(spec.scene_text), spec.overrides, spec.scene_source)
+        sc = scene_mod.from_dict(raw, spec.scene_source, spec.scene_text)
+        ds = api.run(sc, algorithm=spec.algorithm, step=spec.step, stop_time=spec.stop_time)
+    except CosimError as exc:
+        return _failed(spec.index, " ".join(str(exc).split()), time.perf_counter() - t0)
+    except Exception as exc:  # noqa: BLE001 - a case's failure must not stop the study
+        return _failed(
+            spec.index, f"{type(exc).__name__}: {' '.join(str(exc).split())}", time.perf_counter() - t0
+        )
+    times = np.asarray(spec.times)
+    return {
+        "index": spec.index,
+        "status": str(ds.attrs["status"]),
+        "message": " ".join(str(ds.attrs["message"]).split()),
+        "wall_time": time.perf_counter() - t0,
+        "metrics": {m: float(ds[m]) for m in spec.metrics if m in ds},
+        "series": {v: decimate(ds, v, times) for v in spec.series if v in ds},
+    }
+
+
+# ---------------------------------------------------------------------------------------------- set-up
+
+
+def _preflight(st: Study) -> dict[str, Any]:
+    """Run the base scene for two macro steps: builds its FMUs; checks metrics and series names."""
+    sc = check_overrides(st.scene_path, st.fixed)
+    if sc.master is None:
+        raise InputError(
+            st.source, "study.scene", f"scene '{sc.name}' is not a co-simulation scene (no [master])"
+        )
+    step = float(st.master.get("step", sc.master["step"]))
+    stop = float(st.master.get("stop_time", sc.scene["stop_time"]))
+    algorithm = str(st.master.get("algorithm", sc.master["algorithm"]))
+    try:
+        ds = api.run(sc, algorithm=algorithm, step=step, stop_time=2 * step)
+    except CosimError as exc:
+        raise CosimError(
+            f"{st.source}: the base scene with the study's overrides does not run: {exc}"
+        ) from None
+    scalars = sorted(str(k) for k in ds.data_vars if ds[k].ndim == 0)
+    meta: dict[str, Any] = {"metrics": {}, "series": {}, "success": {}, "step": step, "stop_time": stop}
+    meta["algorithm"], meta["fmu_sha256"], meta["versions"] = (
+        algorithm,
+        ds.attrs["fmu_sha256"],
+        ds.attrs["versions"],
+    )
+    for m in st.metrics:
+        if m not in scalars:
+            raise InputError(
+                st.source,
+                "results.metrics",
+                f"'{m}' is not a scalar metric of scene '{sc.name}' (metrics: {', '.join(scalars)})",
+            )
+        meta["metrics"][m] = {
+            "units": ds[m].attrs.get("units", "1"),
+            "long_name": ds[m].attrs.get("long_name", m),
+        }
+    for m, c in st.success.items():
+        unit = meta["metrics"][m]["units"]
+        try:
+            conv = {
+                b: (None if c[b] is None else to_si(float(c[b]), c["unit"], unit)) for b in ("min", "max")
+            }
+        except UnitError as exc:
+            raise InputError(st.source, f"success.{m}.unit", f"unit mismatch: {exc}") from None
+        meta["success"][m] = {**conv, "unit_si": unit}
+    timed = sorted(str(k) for k in ds.data_vars if "time" in ds[k].dims)
+    if st.interval is not None:
+        swept_stop = [max(p.coord) for p in st.parameters if p.key == "scene.stop_time"]
+        end = max([stop, *swept_stop])
+        meta["times"] = np.arange(math.floor(end / st.interval + 1e-9) + 1) * st.interval
+    for v in st.timeseries:
+        if v not in timed:
+            raise InputError(
+                st.source,
+                "results.timeseries",
+                f"'{v}' is not a time series of scene '{sc.name}' (e.g. {', '.join(timed[:8])}, ...)",
+            )
+        extra = tuple(str(d) for d in ds[v].dims if d != "time")
+        meta["series"][v] = {
+            "dims": extra,
+            "shape": (len(meta["times"]),) + tuple(ds.sizes[d] for d in extra),
+            "attrs": {"units": ds[v].attrs.get("units", "1"), "long_name": ds[v].attrs.get("long_name", v)},
+        }
+    return meta
+
+
+def _structural(value: Any) -> bool:
+    """Can this override change which FMU a part needs (a string or a flag, not a number)?"""
+    if isinstance(value, str):
+        value = scene_mod.parse_value(value)
+    return not isinstance(value, (tuple, int, float)) or isinstance(value, bool)
+
+
+def prebuild(st: Study, todo: Iterable[int]) -> None:
+    """Build the FMUs of every distinct structural variant of the cases before any case runs."""
+    done: set[str] = {json.dumps(sorted((k, v) for k, v in st.fixed.items() if _structural(v)), default=list)}
+    for i in todo:
+        case = st.cases[i]
+        sig = json.dumps(sorted((k, v) for k, v in case.items() if _structural(v)), default=list)
+        if sig in done:
+            continue
+        done.add(sig)
+        try:
+            builder.assemble(check_overrides(st.scene_path, case))
+        except CosimError:
+            pass  # that case fails when it runs, with this message
+
+
+# ---------------------------------------------------------------------------------------------- executors
+
+
+def _worker_init(parent: int) -> None:
+    """Pool workers: Ctrl-C is the parent's business; exit when the parent is gone (SIGKILL)."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+    def watch() -> None:
+        while os.getppid() == parent:
+            time.sleep(0.5)
+        os._exit(1)
+
+    threading.Thread(target=watch, daemon=True).start()
+
+
+def _ping() -> int:
+    return os.getpid()
+
+
+def _serial(specs: list[CaseSpec], handle: Callable[[dict[str, Any]], None]) -> None:
+    for spec in specs:
+        handle(run_case(spec))
+
+
+def _pool(specs: list[CaseSpec], workers: int, handle: Callable[[dict[str, Any]], None]) -> None:
+    """A spawn-context process pool, one case in flight per worker (so a dead worker's case is known)."""
+    pending = deque(specs)
+    attempts: dict[int, int] = {}
+    ctx = multiprocessing.get_context("spawn")
+    while pending:
+        ex = ProcessPoolExecutor(workers, mp_context=ctx, initializer=_worker_init, initargs=(os.getpid(),))
+        running: dict[Future[dict[str, Any]], CaseSpec] = {}
+        try:
+            try:  # the workers must start before a case can be blamed for killing one
+                for ping in [ex.submit(_ping) for _ in range(workers)]:
+                    ping.result()
+            except BrokenProcessPool:
+                raise CosimError(
+                    "the worker processes died while starting (spawned workers import the calling "
+                    'script: guard the call of cosim.study in a script with `if __name__ == "__main__":`)'
+                ) from None
+            while pending or running:
+                while pending and len(running) < workers:
+                    spec = pending.popleft()
+                    running[ex.submit(run_case, spec)] = spec
+                done, _ = wait(running, return_when=FIRST_COMPLETED)
+                broken = False
+                for fut in done:
+                    spec = running.pop(fut)
+                    try:
+                        handle(fut.result())
+                    except BrokenProcessPool:
+                        broken = True
+                        attempts[spec.index] = attempts.get(spec.index, 0) + 1
+                        if attempts[spec.index] >= MAX_ATTEMPTS:
+                            handle(
+                                _failed(
+                                    spec.index,
+                                    f"the worker process died {MAX_ATTEMPTS} times running this case",
+                                )
+                            )
+                        else:
+                            pending.appendleft(spec)
+                if broken:
+                    for fut, spec in running.items():  # lost with the pool: run again, not counted
+                        fut.cancel()
+                        pending.appendleft(spec)
+                    running.clear()
+                    break
+        finally:
+            for proc in list(getattr(ex, "_processes", {}).values()):
+                proc.terminate()
+            ex.shutdown(wait=True, cancel_futures=True)
+
+
+def _dask(
+    specs: list[CaseSpec],
+    scheduler: Any,
+    workers: int,
+    handle: Callable[[dict[str, Any]], None],
+    tag: str,
+    state: dict[str, Any],
+) -> None:
+    """Cases as Dask tasks; ``state["workers"]`` is set to the number of workers of the cluster."""
+    from distributed import Client, LocalCluster, as_completed
+
+    cluster = None
+    if scheduler == "local":
+        cluster = LocalCluster(
+            n_workers=workers,
+            threads_per_worker=1,
+            processes=True,
+            host="127.0.0.1",
+            dashboard_address=None,
+            silence_logs=logging.ERROR,
+        )
+        client = Client(cluster)
+    elif isinstance(scheduler, str):
+        try:
+            client = Client(scheduler, timeout="10s")
+        except (OSError, TimeoutError, ValueError) as exc:
+            raise CosimError(
+                f"cannot connect to the Dask scheduler at '{scheduler}': {' '.join(str(exc).split())}"
+            ) from None
+    else:
+        client = scheduler  # a distributed.Client given by the caller
+    state["workers"] = workers if cluster is not None else len(client.scheduler_info().get("workers", {}))
+    futures = {}
+    try:
+        for spec in specs:
+            futures[client.submit(run_case, spec, key=f"cosim-case-{tag}-{spec.index}")] = spec
+        for fut in as_completed(list(futures)):
+            spec = futures.pop(fut)
+            try:
+                rec = fut.result()
+            except Exception as exc:  # noqa: BLE001 - e.g. KilledWorker: the case killed its workers
+                rec = _failed(spec.index, f"{type(exc).__name__}: {' '.join(str(exc).split())}")
+            handle(rec)
+    finally:
+        if futures:
+            client.cancel(list(futures))
+        if client is not scheduler:
+            client.close()
+        if cluster is not None:
+            cluster.close()
+
+
+# ---------------------------------------------------------------------------------------------- front door
+
+
+def study(
+    path: str | Path,
+    out: str | Path | None = None,
+    workers: int | None = None,
+    scheduler: Any = None,
+    progress: bool | None = None,
+) -> xr.Dataset:
+    """Run (or resume) the study in ``path``; write ``out`` (default ``out/NAME.h5``); return its dataset.
+
+    ``workers``: processes (default: one per CPU, at most one per case; 1 runs in this
+    process).  ``scheduler``: ``None`` (process pool), ``"local"`` (a Dask LocalCluster of
+    ``workers`` processes on 127.0.0.1), a Dask scheduler address or a ``distributed.Client``.
+    ``progress``: a progress bar on stderr (default: only on a terminal).
+    """
+    from tqdm import tqdm
+
+    st = load_study(path)
+    out = Path(out) if out is not None else Path("out") / f"{st.name}.h5"
+    meta = _preflight(st)
+    journal = store.Journal(out, st.fingerprint)
+    records = store.records_from_file(out, st) if out.exists() else {}
+    records.update(journal.load(st.source))
+    resumed = len(records)
+    session = 1 + max((int(r["session"]) for r in records.values()), default=0)
+    todo = [i for i in range(len(st.cases)) if i not in records]
+    n_workers = max(1, min(workers or os.cpu_count() or 1, len(todo)))
+    executor = (
+        "serial"
+        if n_workers == 1 and scheduler is None
+        else ("dask" if scheduler is not None else "process pool")
+    )
+    prebuild(st, todo)
+    attrs = _attrs(st, meta)
+    t_start = time.perf_counter()
+    state: dict[str, Any] = {"last": 0.0, "computed": 0, "workers": n_workers}
+
+    def snapshot() -> xr.Dataset:
+        session_attrs = {
+            "session": session,
+            "session_cases": state["computed"],
+            "session_resumed": resumed,
+            "session_wall_time": time.perf_counter() - t_start,
+            "session_executor": executor,
+            "session_workers": state["workers"],
+        }
+        ds = store.dataset(st, records, meta, {**attrs, **session_attrs})
+        store.write_atomic(ds, out)
+        state["last"] = time.perf_counter()
+        return ds
+
+    snapshot()
+    specs = [
+        CaseSpec(
+            i,
+            st.scene_text,
+            str(st.scene_path),
+            st.cases[i],
+            *_case_settings(meta, st.cases[i]),
+            tuple(st.metrics),
+            tuple(st.timeseries),
+            tuple(float(t) for t in meta.get("times", ())),
+        )
+        for i in todo
+    ]
+    counts = {s: sum(r["status"] == s for r in records.values()) for s in ("ok", "failed", "stopped")}
+    bar = tqdm(
+        total=len(st.cases),
+        initial=resumed,
+        unit="case",
+        desc=st.name,
+        file=sys.stderr,
+        disable=None if progress is None else not progress,
+        dynamic_ncols=True,
+    )
+
+    def handle(rec: dict[str, Any]) -> None:
+        rec["session"] = session
+        journal.write(rec, meta["metrics"])
+        records[rec["index"]] = rec
+        state["computed"] += 1
+        counts[rec["status"]] = counts.get(rec["status"], 0) + 1
+        bar.set_postfix(counts, refresh=False)
+        bar.update(1)
+        if time.perf_counter() - state["last"] > SNAPSHOT_SECONDS:
+            snapshot()
+
+    try:
+        if not specs:
+            pass
+        elif scheduler is not None:
+            _dask(specs, scheduler, n_workers, handle, st.fingerprint[:16], state)
+        elif n_workers == 1:
+            _serial(specs, handle)
+        else:
+            _pool(specs, n_workers, handle)
+    finally:
+        bar.close()
+        ds = snapshot()
+    if ds.attrs["complete"]:
+        journal.remove()
+    return ds
+
+
+def _attrs(st: Study, meta: dict[str, Any]) -> dict[str, Any]:
+    return {
+        "study_name": st.name,
+        "study_description": st.description,
+        "study_source": st.source,
+        "study_text": st.text,
+        "design": st.design,
+        "seed": -1 if st.seed is None else st.seed,
+        "fingerprint": st.fingerprint,
+        "scene_source": str(st.scene_path),
+        "scene_text": st.scene_text,
+        "parameters": json.dumps(
+            [{"name": p.name, "key": p.key, "units": p.unit, "long_name": p.long_name} for p in st.parameters]
+        ),
+        "fixed_overrides": json.dumps(st.fixed, default=list, sort_keys=True),
+        "metrics": json.dumps(st.metrics),
+        "timeseries_interval": math.nan if st.interval is None else st.interval,
+        "success_criteria": json.dumps(meta["success"], sort_keys=True),
+        "algorithm": meta["algorithm"],
+        "macro_step": meta["step"],
+        "stop_time": meta["stop_time"],
+        "versions": json.dumps(meta["versions"])
+        if not isinstance(meta["versions"], str)
+        else meta["versions"],
+        "fmu_sha256": json.dumps(meta["fmu_sha256"])
+        if not isinstance(meta["fmu_sha256"], str)
+        else meta["fmu_sha256"],
+    }
+
+
+_DISPLAY = {"m": (1e3, "mm"), "s": (1e3, "ms")}
+
+
+def plot_success_map(ds: xr.Dataset, path: str | Path) -> Path | None:
+    """For two numeric swept parameters: ``success`` (green: met, red: not met, grey: no result)
+    or, without success criteria, the status (green: ok), with the first metric written in each
+    cell.  Returns None (no plot) when the study does not have two numeric parameters."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    names = [p["name"] for p in json.loads(ds.attrs["parameters"])]
+    if len(names) != 2 or any(ds[n].ndim != 1 or ds[n].dtype.kind not in "fiu" for n in names):
+        return None
+    metric = json.loads(ds.attrs["metrics"])[0]
+    if "success" in ds:
+        value, what = ds["success"], "success (green: met, red: not met, grey: no result)"
+    else:
+        value = xr.where(ds["status"] == "ok", 1.0, 0.0).where(ds["status"] != "pending")
+        what = "status (green: ok, red: failed or stopped)"
+
+    def scaled(da: xr.DataArray) -> tuple[np.ndarray, str]:
+        factor, unit = _DISPLAY.get(str(da.attrs.get("units", "1")), (1.0, str(da.attrs.get("units", "1"))))
+        return np.asarray(da.values, dtype=float) * factor, unit
+
+    (x, xu), (y, yu) = scaled(ds[names[0]]), scaled(ds[names[1]])
+    mv, mu = scaled(ds[metric])
+    fig, ax = plt.subplots(figsize=(7, 5.5))
+    if ds.attrs["design"] == "grid":
+        order = (names[1], names[0])
+        v = value.transpose(*order).values
+        mv = scaled(ds[metric].transpose(*order))[0]
+        ax.pcolormesh(
+            _edges(x, _log(x)), _edges(y, _log(y)), np.ma.masked_invalid(v), cmap="RdYlGn", vmin=0, vmax=1
+        )
+        for j, yy in enumerate(y):
+            for i, xx in enumerate(x):
+                text = f"{mv[j, i]:.3g}" if math.isfinite(mv[j, i]) else "-"
+                ax.text(xx, yy, text, ha="center", va="center", fontsize=8)
+    else:
+        ax.scatter(x, y, c=value.values, cmap="RdYlGn", vmin=0, vmax=1, edgecolors="k")
+        for xx, yy, m in zip(x, y, mv, strict=True):
+            ax.annotate(f"{m:.3g}" if math.isfinite(m) else "-", (xx, yy), fontsize=7)
+    if _log(x):
+        ax.set_xscale("log")
+    if _log(y):
+        ax.set_yscale("log")
+    ax.set_xlabel(f"{names[0]} [{xu}]")
+    ax.set_ylabel(f"{names[1]} [{yu}]")
+    ax.set_title(f"{ds.attrs['study_name']}: {what}\nnumbers: {metric} [{mu}] ('-': none)", fontsize=9)
+    path = Path(path)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    return path
+
+
+def _log(c: np.ndarray) -> bool:
+    """Values spread over more than a decade and a half: drawn on a log axis."""
+    return bool(len(c) > 2 and np.all(c > 0) and c.max() / c.min() > 20)
+
+
+def _edges(c: np.ndarray, log: bool = False) -> np.ndarray:
+    """Cell edges around the centres ``c``: midpoints (geometric on a log axis), end cells symmetric."""
+    c = np.log(np.asarray(c, dtype=float)) if log else np.asarray(c, dtype=float)
+    if len(c) == 1:
+        edges = c[0] + np.array([-0.5, 0.5]) * (abs(c[0]) * 0.2 or 1.0)
+    else:
+        mid = (c[1:] + c[:-1]) / 2
+        edges = np.concatenate([[2 * c[0] - mid[0]], mid, [2 * c[-1] - mid[-1]]])
+    return np.exp(edges) if log else edges
