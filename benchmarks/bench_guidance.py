@@ -53,7 +53,7 @@ from fmpy.sundials import cvode as _cv
 import cosim
 from cosim.assembly import builder, results
 from cosim.config import scene as scene_mod
-from cosim.master.master import MasterSettings
+from cosim.master import MasterSettings
 from cosim.parts import finger as finger_part
 from cosim.units import CasadiUnit, FmuModelExchangeUnit
 

@@ -1,4 +1,4 @@
-"""Benchmark of the co-simulation numerics (issue 4), side by side in one run:
+"""Benchmark of the co-simulation numerics (docs/numerics.md), side by side in one run:
 
 1. **per-macro-step overhead** of our master against a plain hand-written FMPy loop over the
    same FMUs: (a) the guidance scene (Gauss-Seidel, 0.5 ms; the loop of
@@ -38,7 +38,7 @@ from fmpy.sundials import CVodeSolver
 
 import cosim
 from cosim.assembly import builder
-from cosim.master.master import Master, MasterSettings
+from cosim.master import Master, MasterSettings
 from cosim.verification import accuracy, linear, reference
 
 RESULTS = Path(__file__).resolve().parent / "results_numerics.md"

@@ -1,4 +1,4 @@
-"""Rerun the paper's contact scenes with the finite-size magnetics law (issue 8).
+"""Rerun the paper's contact scenes with the finite-size magnetics law (docs/magnetics.md).
 
 For each scene (default: guidance, adduction, abduction) the scene runs with
 its dipole magnetics, then with the finite-size unit in direct mode

@@ -231,7 +231,7 @@ def cmd_accuracy(args: argparse.Namespace) -> int:
 
 
 def cmd_magnetics(args: argparse.Namespace) -> int:
-    """``cosim magnetics compare``: dipole vs finite-size forces and torques (issue 8)."""
+    """``cosim magnetics compare``: dipole vs finite-size forces and torques (docs/magnetics.md)."""
     from cosim.analysis import magnetics_compare
     from cosim.assembly import results
 

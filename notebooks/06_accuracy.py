@@ -54,7 +54,7 @@ from matplotlib.ticker import NullFormatter
 
 import cosim
 from cosim.assembly import results
-from cosim.master.master import MasterSettings
+from cosim.master import MasterSettings
 from cosim.verification import accuracy, linear
 
 MODE = os.environ.get("COSIM_NOTEBOOK_MODE", "full")

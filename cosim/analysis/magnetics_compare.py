@@ -1,4 +1,4 @@
-"""Dipole vs finite-size magnetics: ``cosim magnetics compare`` and scene reruns (issue 8).
+"""Dipole vs finite-size magnetics: ``cosim magnetics compare`` and scene reruns (docs/magnetics.md).
 
 :func:`compare` computes the force and torque between the paper's element
 pairs (coil-N52, coil-coil, N52-N52) with the dipole law and the exact

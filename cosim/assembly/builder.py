@@ -21,8 +21,14 @@ from cosim.config import params
 from cosim.config.scene import Scene
 from cosim.core.quantities import compatible
 from cosim.errors import CosimError, InputError
-from cosim.master import global_tolerance
-from cosim.master.master import Connection, LimitMonitor, MasterSettings, Result, apply_scene_settings
+from cosim.master import (
+    Connection,
+    LimitMonitor,
+    MasterSettings,
+    Result,
+    apply_scene_settings,
+    global_tolerance,
+)
 from cosim.parts import REGISTRY, build_order
 from cosim.units import DEFAULT_RTOL, INTEGRATORS, FmuModelExchangeUnit, Unit
 

@@ -26,7 +26,7 @@ import numpy as np
 import xarray as xr
 
 from cosim.core.events import contact_time
-from cosim.master.master import Result
+from cosim.master import Result
 from cosim.parts import REGISTRY
 from cosim.parts.base import series
 

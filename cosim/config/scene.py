@@ -24,7 +24,7 @@ from cosim.core.algorithms import ERROR_ESTIMATES
 from cosim.core.schema import Field, validate
 from cosim.errors import InputError
 from cosim.master.settings import ALGORITHMS, TOLERANCE_CONTROLS
-from cosim.parts import REGISTRY
+from cosim.parts import REGISTRY, SCENE_SCHEMAS, report_schema
 from cosim.parts.base import check_reference
 from cosim.units import DEFAULT_RTOL, INTEGRATORS
 
@@ -55,14 +55,8 @@ MASTER = {
     "tolerance_control": F("str", choices=TOLERANCE_CONTROLS, required=False),
     "max_passes": F("int", check="positive", required=False),
 }
-PARTS: dict[str, dict[str, Field]] = {name: part.scene for name, part in REGISTRY.items()}
+PARTS = SCENE_SCHEMAS
 """The ``[parts.NAME]`` schema of every part type, declared by the part types (:mod:`cosim.parts`)."""
-REPORT = {
-    "tip": F("str", required=False, default="", doc="'part.port': the fingertip position (tip_position)"),
-    "force": F("str", required=False, default="", doc="'part.port': the force on it (magnetic_force)"),
-    **{p.report_key: p.report_field for p in REGISTRY.values() if p.report_key and p.report_field},
-}
-"""The ``[report]`` table: two generic endpoints and the report key of each part type."""
 ANALYSES: dict[str, dict[str, Field]] = {
     # paper eq. 1, Fig. 1: sequential funnels of a free dipole near a fixed one
     "funnel": {
@@ -312,11 +306,12 @@ def _connections(source: str, conns_raw: Any, parts: dict[str, Any]) -> list[tup
 
 def _report(source: str, table: Any, parts: dict[str, Any]) -> dict[str, Any]:
     """The ``[report]`` table: endpoints are ``part.port``, part keys name parts of the scene."""
-    report = validate(source, "report", table, REPORT)
+    schema = report_schema()
+    report = validate(source, "report", table, schema)
     for key in ("tip", "force"):
         if report[key]:
             _endpoint(source, f"report.{key}", report[key], parts)
-    for key, field in REPORT.items():
+    for key, field in schema.items():
         value = report[key]
         if key in ("tip", "force") or not value:
             continue

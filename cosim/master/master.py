@@ -45,15 +45,7 @@ from cosim.core import quantities
 from cosim.core.algorithms import InputPolynomial, PortScale, lagrange_weights
 from cosim.errors import CosimError, SimulationError
 from cosim.master import adaptive
-from cosim.master.settings import (  # re-exported: the master's public names
-    ALGORITHMS,
-    LIMIT_POLICIES,
-    SCENE_KEYS,
-    Connection,
-    LimitMonitor,
-    MasterSettings,
-    apply_scene_settings,
-)
+from cosim.master.settings import Connection, LimitMonitor, MasterSettings
 from cosim.units import Unit
 
 _HOLD = np.ones((1, 1))  # the input "polynomial" of the zero-order hold
@@ -688,14 +680,4 @@ class Master:
             unit.close()
 
 
-__all__ = [
-    "ALGORITHMS",
-    "LIMIT_POLICIES",
-    "SCENE_KEYS",
-    "Connection",
-    "LimitMonitor",
-    "Master",
-    "MasterSettings",
-    "Result",
-    "apply_scene_settings",
-]
+__all__ = ["Master", "Result"]

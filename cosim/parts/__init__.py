@@ -2,10 +2,14 @@
 
 Each module declares its scene-table schema, its parameter-file schema, its builder and its
 report hooks as one :class:`~cosim.parts.base.PartType` named ``PART``.  Adding a part type
-means adding one module and one line here (docs/architecture.md, "Adding a part type").
+means adding one module and one line here (docs/architecture.md, "Adding a part type"); every
+other layer reads the registry when it is used (:data:`SCENE_SCHEMAS`,
+:data:`PARAMETER_SCHEMAS`, :func:`report_schema`, :func:`build_order`), so nothing else changes.
 """
 
 from __future__ import annotations
+
+from collections.abc import Iterator, Mapping
 
 from cosim.core.schema import Field
 from cosim.parts import coil, finger, magnetics, permanent_magnet, plate
@@ -23,12 +27,53 @@ REGISTRY: dict[str, PartType] = {
 }
 """Every part type by its scene ``type`` name (the order of error messages and of the report)."""
 
-PARAMETER_SCHEMAS: dict[str, dict[str, Field]] = {
-    **{name: part.parameters for name, part in REGISTRY.items() if part.parameters is not None},
-    "current_driver": coil.DRIVER_PARAMETERS,
+OTHER_PARAMETER_SCHEMAS: dict[str, dict[str, Field]] = {"current_driver": coil.DRIVER_PARAMETERS}
+"""Parameter-file kinds that are not a part type: the current driver of a current-driven coil."""
+
+
+class _SceneSchemas(Mapping[str, dict[str, Field]]):
+    """Part type name -> its ``[parts.NAME]`` schema, read from :data:`REGISTRY` on each use."""
+
+    def __getitem__(self, kind: str) -> dict[str, Field]:
+        return REGISTRY[kind].scene
+
+    def __iter__(self) -> Iterator[str]:
+        return iter(REGISTRY)
+
+    def __len__(self) -> int:
+        return len(REGISTRY)
+
+
+class _ParameterSchemas(Mapping[str, dict[str, Field]]):
+    """Parameter-file kind -> its schema: every part type that has one, and the other kinds."""
+
+    def _all(self) -> dict[str, dict[str, Field]]:
+        own = {name: p.parameters for name, p in REGISTRY.items() if p.parameters is not None}
+        return {**own, **OTHER_PARAMETER_SCHEMAS}
+
+    def __getitem__(self, kind: str) -> dict[str, Field]:
+        return self._all()[kind]
+
+    def __iter__(self) -> Iterator[str]:
+        return iter(self._all())
+
+    def __len__(self) -> int:
+        return len(self._all())
+
+
+SCENE_SCHEMAS: Mapping[str, dict[str, Field]] = _SceneSchemas()
+PARAMETER_SCHEMAS: Mapping[str, dict[str, Field]] = _ParameterSchemas()
+GENERIC_REPORT = {
+    "tip": Field("str", required=False, default="", doc="'part.port': the fingertip position (tip_position)"),
+    "force": Field("str", required=False, default="", doc="'part.port': the force on it (magnetic_force)"),
 }
-"""The schema of every kind of parameter file: one per part type that has one, plus the
-current driver of a current-driven coil."""
+"""The ``[report]`` keys that belong to no part type: two ``part.port`` endpoints."""
+
+
+def report_schema() -> dict[str, Field]:
+    """The ``[report]`` table's schema: the generic endpoints and each part type's report key."""
+    keys = {p.report_key: p.report_field for p in REGISTRY.values() if p.report_key and p.report_field}
+    return {**GENERIC_REPORT, **keys}
 
 
 def build_order() -> list[PartType]:
@@ -37,4 +82,12 @@ def build_order() -> list[PartType]:
     return sorted(REGISTRY.values(), key=lambda part: part.stage)
 
 
-__all__ = ["PARAMETER_SCHEMAS", "REGISTRY", "PartType", "build_order"]
+__all__ = [
+    "GENERIC_REPORT",
+    "PARAMETER_SCHEMAS",
+    "REGISTRY",
+    "SCENE_SCHEMAS",
+    "PartType",
+    "build_order",
+    "report_schema",
+]

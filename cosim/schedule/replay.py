@@ -32,7 +32,7 @@ import xarray as xr
 
 from cosim.core.events import Crossing, crossing
 from cosim.errors import CosimError
-from cosim.master.master import Connection
+from cosim.master import Connection
 from cosim.units import Unit, UnitStats, ports_from
 
 REPLAY_ALGORITHMS = ("jacobi", "gauss-seidel")

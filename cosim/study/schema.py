@@ -30,7 +30,8 @@ from cosim.config import scene as scene_mod
 from cosim.core import quantities
 from cosim.core.schema import Field, validate
 from cosim.errors import InputError
-from cosim.master.master import ALGORITHMS
+from cosim.master import ALGORITHMS
+from cosim.units import INTEGRATORS
 
 F = Field
 DESIGNS = ("grid", "cases", "latin_hypercube")
@@ -58,7 +59,7 @@ MASTER = {
     "step": F("quantity", "s", "positive", required=False),
     "stop_time": F("quantity", "s", "positive", required=False),
     "rtol": F("float", check="positive", required=False),
-    "integrator": F("str", choices=("cvode", "radau"), required=False),
+    "integrator": F("str", choices=INTEGRATORS, required=False),
 }
 PARAMETER = {
     "key": F("str", doc="the scene key to set, e.g. parts.coil.voltage"),

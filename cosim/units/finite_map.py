@@ -1,4 +1,4 @@
-"""Precomputed finite-size force/torque maps for the map-mode magnetics unit (issue 8).
+"""Precomputed finite-size force/torque maps for the map-mode magnetics unit (docs/magnetics.md).
 
 A map covers one source-target pair of elements over a box of relative
 poses (the poses a scene explores, :func:`explored_box`) in the coordinates

@@ -34,8 +34,7 @@ import xarray as xr
 from cosim.assembly import builder
 from cosim.config import scene as scene_mod
 from cosim.errors import CosimError
-from cosim.master import global_tolerance
-from cosim.master.master import MasterSettings, Result, apply_scene_settings
+from cosim.master import MasterSettings, Result, apply_scene_settings, global_tolerance
 from cosim.verification import reference
 
 

@@ -16,8 +16,7 @@ import numpy as np
 from cosim_models import testsystems
 
 from cosim.assembly import build
-from cosim.master import global_tolerance
-from cosim.master.master import Connection, MasterSettings, Result
+from cosim.master import Connection, MasterSettings, Result, global_tolerance
 from cosim.units import FmuModelExchangeUnit, Unit
 
 

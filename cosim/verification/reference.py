@@ -35,7 +35,7 @@ from fmpy.sundials import CVodeSolver
 from fmpy.sundials import cvode as _cv
 
 from cosim.errors import CosimError, SimulationError
-from cosim.master.master import Connection, Master, MasterSettings
+from cosim.master import Connection, Master, MasterSettings
 from cosim.units import CasadiUnit, ConstantUnit, FmuModelExchangeUnit, Unit
 
 

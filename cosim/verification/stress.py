@@ -21,7 +21,7 @@ import xarray as xr
 from cosim import api
 from cosim.assembly import builder
 from cosim.config import scene as scene_mod
-from cosim.master.master import MasterSettings
+from cosim.master import MasterSettings
 from cosim.verification import linear
 
 

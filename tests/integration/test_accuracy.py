@@ -11,7 +11,7 @@ from cosim_models import testsystems
 from cosim import cli
 from cosim.assembly import builder, results
 from cosim.config import scene as scene_mod
-from cosim.master.master import apply_scene_settings
+from cosim.master import apply_scene_settings
 from cosim.verification import accuracy, linear, reference
 
 pytestmark = pytest.mark.slow

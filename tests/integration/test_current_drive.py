@@ -14,10 +14,10 @@ from cosim_models.coil import resistance
 import cosim
 from cosim import cli
 from cosim.assembly.builder import assemble
-from cosim.parts.coil import current_drive_bound
 from cosim.config import params
 from cosim.config import scene as scene_mod
 from cosim.errors import CosimError, InputError
+from cosim.parts.coil import current_drive_bound
 from cosim.schedule import optimise as schedule
 from cosim.schedule.replay import attach_schedule
 

@@ -1,4 +1,4 @@
-"""The guidance scene end to end (issue 2): contact, step convergence, dataset contract."""
+"""The guidance scene end to end: contact, step convergence, dataset contract."""
 
 from __future__ import annotations
 

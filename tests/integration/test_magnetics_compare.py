@@ -1,4 +1,4 @@
-"""``cosim magnetics compare`` and the finite-law rerun of the guidance scene (issue 8)."""
+"""``cosim magnetics compare`` and the finite-law rerun of the guidance scene (docs/magnetics.md)."""
 
 from __future__ import annotations
 

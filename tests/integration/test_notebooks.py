@@ -1,4 +1,4 @@
-"""Every notebook in ``notebooks/`` runs end to end in quick mode (issue 7).
+"""Every notebook in ``notebooks/`` runs end to end in quick mode (notebooks/README.md).
 
 The notebooks are jupytext "percent" files; each is converted with
 ``jupytext.read`` and executed by nbclient in a fresh ``python3`` kernel, from

@@ -1,4 +1,4 @@
-"""The paper's scenes (issue 3): each claim checked against the physics, with tolerances."""
+"""The paper's scenes (README, "The paper's scenes"): each claim checked against the physics, with tolerances."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""Finite-size magnetic elements (models/finite.py, issue 8): exact fields of cylinders and loops."""
+"""Finite-size magnetic elements (models/finite.py, docs/magnetics.md): exact fields of cylinders and loops."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""The finite-size magnetics unit and its map (cosim/finite_block.py, cosim/finite_map.py; issue 8)."""
+"""The finite-size magnetics unit and its map (cosim/units/finite.py, cosim/units/finite_map.py; docs/magnetics.md)."""
 
 from __future__ import annotations
 

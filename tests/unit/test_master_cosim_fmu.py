@@ -12,7 +12,7 @@ import pytest
 from cosim_models import testsystems
 
 from cosim.errors import CosimError
-from cosim.master.master import MasterSettings
+from cosim.master import MasterSettings
 from cosim.units.fmu_cs import FmuCoSimulationUnit
 from cosim.verification import linear
 

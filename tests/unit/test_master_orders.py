@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 
 from cosim.errors import CosimError
-from cosim.master.master import MasterSettings
+from cosim.master import MasterSettings
 from cosim.verification import linear
 
 OSC = linear.Oscillator(lam=0.5, omega=2 * np.pi)

@@ -8,7 +8,7 @@ import pytest
 from cosim.assembly import builder
 from cosim.config import scene as scene_mod
 from cosim.core.algorithms import InputPolynomial
-from cosim.master.master import Master, MasterSettings
+from cosim.master import Master, MasterSettings
 
 
 @pytest.fixture(scope="module")
