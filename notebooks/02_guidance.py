@@ -38,6 +38,7 @@ from matplotlib import colors
 
 import cosim
 from cosim.config import scene as cosim_scene
+from cosim.core.events import crossing
 
 MODE = os.environ.get("COSIM_NOTEBOOK_MODE", "full")
 if MODE not in ("quick", "full"):
@@ -132,7 +133,7 @@ def finger_shape(ds, finger, k):
     return np.array(pts) * 1e3
 
 
-end = int(np.argmax(gap <= 0)) if contact else len(t) - 1  # arrows up to contact
+end = crossing(t, gap).index if contact else len(t) - 1  # arrows up to contact (first sample in contact)
 on = np.flatnonzero(fmag[: end + 1] > 0)  # the force is zero at t = 0 (the current starts at 0)
 arrows = np.unique(on[np.linspace(0, len(on) - 1, 14).astype(int)])
 direction = force[arrows] / fmag[arrows][:, None]

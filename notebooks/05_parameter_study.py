@@ -411,12 +411,7 @@ driven = cosim.run(
 )
 d_time = driven["time"].values  # [s]
 d_T = driven["coil_temperature"].values  # [K]
-over = np.nonzero(d_T > T_LIMIT)[0]
-d_class = (
-    float(np.interp(T_LIMIT, d_T[over[0] - 1 : over[0] + 1], d_time[over[0] - 1 : over[0] + 1]))
-    if len(over)
-    else np.nan
-)
+d_class = first_crossing(d_time, d_T, T_LIMIT, "up")  # [s] NaN: below class B throughout
 print(
     f"the paper's {b_current:g} A behind the current driver (co-simulation, 30 V ceiling): "
     + (

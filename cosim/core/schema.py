@@ -8,6 +8,7 @@ expected.
 
 from __future__ import annotations
 
+import copy
 import math
 from dataclasses import dataclass
 from typing import Any
@@ -104,7 +105,7 @@ def validate(source: str, prefix: str, table: Any, schema: dict[str, Field]) -> 
         if key not in table:
             if field.required:
                 raise InputError(source, name, f"missing required key ({_describe(field)})")
-            out[key] = field.default
+            out[key] = copy.deepcopy(field.default)  # a table's default is its own, never shared
             continue
         out[key] = _value(source, name, field, table[key])
     return out

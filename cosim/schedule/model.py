@@ -120,7 +120,7 @@ class _Resolver:
             return self.fixed_syms[key]
         raise CosimError(f"input {unit}.{port} is neither connected, fixed nor the scheduled input")
 
-    def _input_vector(self, unit: str, names: list[str], skip_connected: bool) -> ca.MX:
+    def input_vector(self, unit: str, names: list[str], skip_connected: bool) -> ca.MX:
         """The unit's input vector in the order ``names`` (scalar variable names)."""
         values: dict[str, ca.MX] = {}
         for pname, port in self.units[unit].inputs.items():
@@ -149,7 +149,7 @@ class _Resolver:
                 self.active.add(unit)
                 names = [n for p in u.inputs.values() for n in p.names]
                 fn = self.functions.get(unit, u.function)
-                self.alg[unit] = fn(self._input_vector(unit, names, skip_connected=False))
+                self.alg[unit] = fn(self.input_vector(unit, names, skip_connected=False))
                 self.active.discard(unit)
             return self.alg[unit][sl]
         if unit not in self.blocks:
@@ -160,7 +160,7 @@ class _Resolver:
         if unit not in self.y:
             # outputs with the connected inputs set to zero: one call, checked below
             # to be independent of them (direct feedthrough would be an algebraic loop)
-            u_in = self._input_vector(unit, blk.names("inputs"), skip_connected=True)
+            u_in = self.input_vector(unit, blk.names("inputs"), skip_connected=True)
             self.y[unit] = blk.function(self.x[unit], u_in, self.block_p[unit])[1]
         ph = ca.MX.sym("u", len(blk.inputs))
         y_ph = blk.function(self.x[unit], ph, self.block_p[unit])[1]
@@ -203,7 +203,7 @@ def flatten(
     x0 = []
     offset = 0
     for name, blk in assembly.blocks.items():
-        u_in = res._input_vector(name, blk.names("inputs"), skip_connected=False)
+        u_in = res.input_vector(name, blk.names("inputs"), skip_connected=False)
         xdots.append(blk.function(res.x[name], u_in, res.block_p[name])[0])
         names += [f"{name}.{s.name}" for s in blk.states]
         units += [s.unit for s in blk.states]

@@ -133,12 +133,12 @@ BASELINE_SCALARS = {
     "limit": (
         "baseline_limit_time",
         "s",
-        "first time the baseline exceeds temperature_max - margin (NaN: never)",
+        "first time the baseline reaches temperature_max - margin (NaN: never)",
     ),
     "class": (
         "baseline_class_limit_time",
         "s",
-        "first time the baseline exceeds temperature_max (NaN: never)",
+        "first time the baseline reaches temperature_max (NaN: never)",
     ),
     "contact": ("baseline_contact_time", "s", "first contact of the baseline"),
     "speed": ("baseline_approach_speed", "m/s", "approach speed of the baseline at its first contact"),
@@ -360,7 +360,7 @@ def summary_lines(ds: xr.Dataset) -> list[str]:
         row = f"  baseline {b:<13s}{float(ds['baseline_current'][k]):.4g} A: {float(ds['baseline_energy'][k]):.4g} J"
         lim = float(ds["baseline_class_limit_time"][k])
         row += (
-            f", exceeds temperature_max at {lim:.4g} s"
+            f", reaches temperature_max at {lim:.4g} s"
             if math.isfinite(lim)
             else ", stays below temperature_max"
         )

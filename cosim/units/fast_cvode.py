@@ -49,6 +49,10 @@ class _FastCVode(CVodeSolver):
         self.status = 0
         super().__init__(**kwargs)
 
+    def set_fmu_time(self, t: float) -> int:
+        """Set the FMU's time to ``t`` [s] (``fmi3SetTime``); returns the FMI status."""
+        return int(self._set_t(self._comp, t))
+
     def f(self, t: float, y: Any, ydot: Any, user_data: Any) -> int:
         comp, u = self._comp, self._unit
         st = self._set_t(comp, t)

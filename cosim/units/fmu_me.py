@@ -249,7 +249,7 @@ class FmuModelExchangeUnit(Unit):
         self._x[:] = np.ctypeslib.as_array(solver.px, (self.nx,))
         self._end_of_step(t + h)
         self.t = t + h
-        solver._set_t(solver._comp, self.t)
+        solver.set_fmu_time(self.t)
         self._count()
         self._check_states(t + h)
 

@@ -97,7 +97,7 @@ def test_cli_round_trip(tmp_path, capsys):
     out = tmp_path / "lh.h5"
     assert cli.main(["schedule", "long_hold", "--out", str(out)]) == 0
     text = capsys.readouterr().out
-    assert "optimal energy" in text and "exceeds temperature_max" in text
+    assert "optimal energy" in text and "reaches temperature_max" in text
     ds = results.read(out)
     assert ds.attrs["problem"] == "long_hold" and ds["interval_voltage"].attrs["units"] == "V"
     assert out.with_suffix(".png").exists()
