@@ -83,3 +83,15 @@ def test_imports_only_go_down() -> None:
             elif dst != src and RANK.get(dst, -1) > RANK[src]:
                 upward.append(f"{path.relative_to(PACKAGE)}:{line}: {src} imports {dst}")
     assert not upward, "imports against the layers:\n" + "\n".join(upward)
+
+
+def test_every_subpackage_is_in_the_distribution() -> None:
+    """``pyproject.toml`` lists its packages explicitly: a new subpackage must be listed there,
+    or a wheel (a non-editable install) ships without it."""
+    import tomllib
+
+    listed = set(
+        tomllib.loads((PACKAGE.parent / "pyproject.toml").read_text())["tool"]["setuptools"]["packages"]
+    )
+    found = {".".join(("cosim", *p.parent.relative_to(PACKAGE).parts)) for p in PACKAGE.rglob("__init__.py")}
+    assert found <= listed, f"subpackages missing from pyproject.toml: {sorted(found - listed)}"
