@@ -46,7 +46,8 @@ from cosim.config import scene as scene_mod
 from cosim.core.quantities import UnitError, to_si
 from cosim.errors import CosimError, InputError
 from cosim.study import store
-from cosim.study.schema import Study, check_overrides
+from cosim.study.parameters import check_overrides
+from cosim.study.schema import Study
 from cosim.study.schema import load as load_study
 
 SNAPSHOT_SECONDS = 5.0
