@@ -24,7 +24,7 @@ from cosim.core.algorithms import ERROR_ESTIMATES
 from cosim.core.schema import Field, validate
 from cosim.errors import InputError
 from cosim.master.settings import ALGORITHMS, TOLERANCE_CONTROLS
-from cosim.parts import REGISTRY, SCENE_SCHEMAS, report_schema
+from cosim.parts import GENERIC_REPORT, REGISTRY, report_schema
 from cosim.parts.base import check_reference
 from cosim.units import DEFAULT_RTOL, INTEGRATORS
 
@@ -55,8 +55,6 @@ MASTER = {
     "tolerance_control": F("str", choices=TOLERANCE_CONTROLS, required=False),
     "max_passes": F("int", check="positive", required=False),
 }
-PARTS = SCENE_SCHEMAS
-"""The ``[parts.NAME]`` schema of every part type, declared by the part types (:mod:`cosim.parts`)."""
 ANALYSES: dict[str, dict[str, Field]] = {
     # paper eq. 1, Fig. 1: sequential funnels of a free dipole near a fixed one
     "funnel": {
@@ -308,12 +306,12 @@ def _report(source: str, table: Any, parts: dict[str, Any]) -> dict[str, Any]:
     """The ``[report]`` table: endpoints are ``part.port``, part keys name parts of the scene."""
     schema = report_schema()
     report = validate(source, "report", table, schema)
-    for key in ("tip", "force"):
+    for key in GENERIC_REPORT:
         if report[key]:
             _endpoint(source, f"report.{key}", report[key], parts)
     for key, field in schema.items():
         value = report[key]
-        if key in ("tip", "force") or not value:
+        if key in GENERIC_REPORT or not value:  # the part types' keys name parts
             continue
         if field.kind == "list" and (len(value) != 2 or any(p not in parts for p in value)):
             raise InputError(source, f"report.{key}", "expected two part names")

@@ -105,7 +105,7 @@ class Master:
 
     The public API beside :meth:`run`: :meth:`start` (instantiate and make the inputs
     consistent), :meth:`network` (the algebraic units and every input from the current outputs),
-    :meth:`record` (the outputs of every unit as one row), :meth:`input_sources`,
+    :meth:`record` (the outputs of every unit as one row), :meth:`split_records`, :meth:`input_sources`,
     :meth:`inputs_of` and :meth:`outputs_of`: what a solver that drives the units itself (the
     monolithic reference, :mod:`cosim.verification.reference`) needs.
     """
@@ -189,6 +189,19 @@ class Master:
     def outputs_of(self, unit: str) -> np.ndarray:
         """The output vector of ``unit`` (a live view: assigning into it feeds :meth:`network`)."""
         return self._y[unit]
+
+    def split_records(self, data: np.ndarray) -> tuple[dict[str, np.ndarray], dict[str, str]]:
+        """Rows of :meth:`record` (``(time, all outputs)``) as ``"unit.port" -> (time, size)``
+        arrays (views of ``data``), and the unit of each."""
+        outputs: dict[str, np.ndarray] = {}
+        units: dict[str, str] = {}
+        col = 0
+        for name, unit in self.units.items():
+            for port in unit.outputs_.values():
+                outputs[f"{name}.{port.name}"] = data[:, col + port.offset : col + port.offset + port.size]
+                units[f"{name}.{port.name}"] = port.unit
+            col += unit.n_outputs
+        return outputs, units
 
     def _loops_through(self, unit: Unit) -> bool:
         """Does an output of the stateful ``unit`` depend directly on one of its connected inputs?"""
@@ -639,15 +652,7 @@ class Master:
     def _result(
         self, records_t: list[float], records: list[np.ndarray], status: str, message: str, wall: float
     ) -> Result:
-        data = np.array(records)
-        outputs: dict[str, np.ndarray] = {}
-        units: dict[str, str] = {}
-        col = 0
-        for name, unit in self.units.items():
-            for port in unit.outputs_.values():
-                outputs[f"{name}.{port.name}"] = data[:, col + port.offset : col + port.offset + port.size]
-                units[f"{name}.{port.name}"] = port.unit
-            col += unit.n_outputs
+        outputs, units = self.split_records(np.array(records))
         n = self._n
         every = self.units.values()
         stats: dict[str, Any] = {

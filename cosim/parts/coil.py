@@ -18,6 +18,7 @@ from __future__ import annotations
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
+from cosim_models import T_REF
 from cosim_models import coil as coil_model
 from cosim_models.block import Block
 
@@ -121,6 +122,12 @@ def scene_block(pset: ParameterSet, part: dict[str, Any], thermal: bool) -> Bloc
     return coil_model.block(pset.values, thermal=thermal)
 
 
+def _relative_drift(values: dict[str, float], rise: float) -> float:
+    """Bound [1] on ``ΔR/R`` for a winding temperature rise ``rise`` [K] from ``T_amb``:
+    ``α ΔT / (1 + α (T_amb - T_REF))`` (the resistance law of :func:`cosim_models.coil.resistance`)."""
+    return values["alpha"] * rise / (1.0 + values["alpha"] * (values["T_amb"] - T_REF))
+
+
 def thermal_drift_bound(values: dict[str, float], voltage: float, duration: float) -> tuple[float, float]:
     """Upper bounds on the winding temperature rise [K] and the relative resistance drift [1].
 
@@ -132,7 +139,7 @@ def thermal_drift_bound(values: dict[str, float], voltage: float, duration: floa
     r_amb = coil_model.resistance(values["T_amb"], values["R20"], values["alpha"])
     p_max = voltage**2 / r_amb
     rise = min(p_max * duration / values["C_th"], p_max * values["R_th"])
-    drift = values["alpha"] * rise / (1.0 + values["alpha"] * (values["T_amb"] - 293.15))
+    drift = _relative_drift(values, rise)
     return rise, drift
 
 
@@ -164,7 +171,7 @@ def current_drive_bound(
     kappa = (i_max**2 * values["R20"] * values["alpha"] - 1.0 / values["R_th"]) / values["C_th"]
     growth = duration if abs(kappa * duration) < 1e-12 else float(np.expm1(kappa * duration)) / kappa
     rise = min(i_max**2 * r_amb * growth / values["C_th"], voltage_max * i_max * duration / values["C_th"])
-    drift = values["alpha"] * rise / (1.0 + values["alpha"] * (values["T_amb"] - 293.15))
+    drift = _relative_drift(values, rise)
     return rise, drift
 
 

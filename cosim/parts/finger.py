@@ -206,7 +206,7 @@ def pair_equilibrium(assembly: Any, k_lat: float) -> tuple[float, np.ndarray, np
     syms: dict[str, Any] = {}
     for f in fingers:
         block = assembly.blocks[f]
-        n = int(round(assembly.parameter_sets[f].values["segments"]))
+        n = segments(assembly.parameter_sets[f].values)
         p = np.array(block.p0, dtype=float)
         p[block.names("params").index("k_lat")] = k_lat
         q = ca.MX.sym(f"q_{f}", 2 * n)

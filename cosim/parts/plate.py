@@ -143,20 +143,25 @@ def _pull_laws(assembly: Any) -> tuple[dict[str, Any], float, dict[str, float]]:
 def lift_thresholds(assembly: Any) -> tuple[dict[str, float], float, dict[str, float]]:
     """Largest lifting gap [m] per law, the plate weight [N] and the inputs used."""
     laws, weight, info = _pull_laws(assembly)
+    return _thresholds(laws, weight), weight, info
+
+
+def _thresholds(laws: dict[str, Any], weight: float) -> dict[str, float]:
+    """Per law, the largest gap [m] at which the pull exceeds ``weight`` [N] (Brent; NaN: none)."""
     out = {}
     for name, pull in laws.items():
         f = lambda g, pull=pull: float(pull(g)) - weight  # noqa: E731
         lo, hi = 1e-9, 1.0
         out[name] = brentq(f, lo, hi, xtol=1e-15, rtol=1e-14) if f(lo) > 0 > f(hi) else float("nan")
-    return out, weight, info
+    return out
 
 
 def outcome(assembly: Any, ds: xr.Dataset) -> tuple[xr.Dataset, list[str]]:
     """Thresholds, pull curves and the paper-vs-simulation verdict of a run that reports a plate."""
     if not assembly.scene.report or not assembly.scene.report["plate"]:
         return ds, []
-    thresholds, weight, info = lift_thresholds(assembly)
-    laws, _, _ = _pull_laws(assembly)
+    laws, weight, info = _pull_laws(assembly)
+    thresholds = _thresholds(laws, weight)
     names = list(thresholds)
     ds = ds.assign_coords(
         law=("law", np.array(names), {"long_name": "force law"}),

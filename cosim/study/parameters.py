@@ -22,6 +22,7 @@ from cosim.config import scene as scene_mod
 from cosim.core import quantities
 from cosim.core.schema import Field
 from cosim.errors import InputError
+from cosim.parts import SCENE_SCHEMAS
 
 DERIVATIONS = ("current_at_R20",)
 
@@ -55,7 +56,7 @@ def _field(raw_scene: dict[str, Any], key: str) -> Field | None:
         part = raw_scene.get("parts", {}).get(path[1], {})
         kind = part.get("type") if isinstance(part, dict) else None
         if len(path) == 3:
-            return scene_mod.PARTS.get(str(kind), {}).get(path[2])
+            return SCENE_SCHEMAS.get(str(kind), {}).get(path[2])
         if len(path) == 4 and path[2] == "params":
             return params.SCHEMAS.get(str(kind), {}).get(path[3])
     return None

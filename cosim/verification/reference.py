@@ -77,18 +77,6 @@ def _names(unit: Unit, sl: slice) -> list[str]:
     return flat[sl]
 
 
-def _split(result: np.ndarray, master: Master) -> tuple[dict[str, np.ndarray], dict[str, str]]:
-    outputs: dict[str, np.ndarray] = {}
-    units: dict[str, str] = {}
-    col = 0
-    for name, unit in master.units.items():
-        for port in unit.outputs_.values():
-            outputs[f"{name}.{port.name}"] = result[:, col + port.offset : col + port.offset + port.size]
-            units[f"{name}.{port.name}"] = port.unit
-        col += unit.n_outputs
-    return outputs, units
-
-
 def _offset(ptr: Any, k: int) -> Any:
     return ctypes.cast(ctypes.addressof(ptr.contents) + 8 * k, ctypes.POINTER(ctypes.c_double))
 
@@ -117,7 +105,7 @@ def monolithic_fmu(
         wall = _time.perf_counter() - wall0
         for u in me:
             u.close()
-    outputs, unit_names = _split(np.array(records), master)
+    outputs, unit_names = master.split_records(np.array(records))
     return Reference(
         grid.copy(),
         outputs,
@@ -279,7 +267,7 @@ def monolithic_casadi(
     ys = post.map(xf.shape[1] + 1)(np.column_stack([x0, xf])).full().T
     wall = _time.perf_counter() - wall0
     st = integ.stats()
-    outputs, unit_names = _split(ys, master)
+    outputs, unit_names = master.split_records(ys)
     return Reference(
         grid.copy(),
         outputs,
