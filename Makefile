@@ -42,6 +42,7 @@ bench: $(BIN)/.installed
 	$(BIN)/python benchmarks/bench_numerics.py
 	$(BIN)/python benchmarks/bench_integrators.py
 	$(BIN)/python benchmarks/bench_study.py
+	$(BIN)/python benchmarks/bench_ssp.py
 
 ## every notebooks/*.py in full mode (scripts/run_notebooks.py): figures as PNG in $(FIGURES), executed notebooks in out/notebooks
 FIGURES ?= out/figures

@@ -103,6 +103,8 @@ def make_setup(stop_time: float | None) -> Setup:
     sc = scene_mod.load(SCENE)
     assembly = builder.assemble(sc)  # builds the FMUs, or reuses them from fmus/
     settings = dataclasses.replace(assembly.settings)
+    if settings.algorithm == "auto":  # the scene's default is monolithic; this compares co-simulations
+        settings.algorithm = "gauss-seidel"
     if stop_time is not None:
         settings.stop_time = float(stop_time)
     n_steps = int(round((settings.stop_time - settings.start_time) / settings.step))
@@ -208,7 +210,11 @@ def run_master(s: Setup, settings: MasterSettings | None = None) -> RunResult:
         macro_steps=int(res.stats["macro_steps"]),
         jacobians="not counted",
         status=res.status if not res.message else f"{res.status}: {res.message}",
-        extra={f"master stat {k}": int(v) for k, v in res.stats.items()},
+        extra={
+            f"master stat {k}": int(v)
+            for k, v in res.stats.items()
+            if isinstance(v, (int, float)) and np.isfinite(v)
+        },
     )
 
 

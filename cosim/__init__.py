@@ -21,6 +21,7 @@ __version__ = "0.1.0"
 from cosim.api import run  # noqa: E402
 from cosim.api import schedule as optimal_schedule  # noqa: E402
 from cosim.core.events import contact_time, first_crossing  # noqa: E402
+from cosim.design.run import design  # noqa: E402
 from cosim.errors import CosimError, InputError, SimulationError  # noqa: E402
 from cosim.study.runner import study  # noqa: E402
 
@@ -30,6 +31,7 @@ __all__ = [
     "SimulationError",
     "__version__",
     "contact_time",
+    "design",
     "first_crossing",
     "optimal_schedule",
     "run",

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import math
 from pathlib import Path
 from typing import Any
 
@@ -10,7 +11,9 @@ import xarray as xr
 
 from cosim.assembly import builder, results
 from cosim.config import scene as scene_mod
-from cosim.errors import CosimError
+from cosim.config import timescales
+from cosim.core import limits
+from cosim.errors import CosimError, InputError
 from cosim.master import ALGORITHMS, MasterSettings, apply_scene_settings
 
 
@@ -24,6 +27,8 @@ def run(
     adaptive: bool | None = None,
     tolerance: float | None = None,
     schedule: str | Path | xr.Dataset | None = None,
+    accept_inaccurate: bool = False,
+    allow_large: bool = False,
 ) -> xr.Dataset:
     """Run a scene and return its dataset.
 
@@ -39,7 +44,17 @@ def run(
     ``schedule``: a schedule dataset (or its file) from :func:`schedule` to replay: the
     coil's voltage follows it and the dataset's ``schedule_verification`` attribute holds the
     comparison with the prediction and the constraint checks (docs/scheduling.md).
+    A fixed macro step longer than the scene's fastest coupled time scale is an
+    :class:`~cosim.errors.InputError` unless ``accept_inaccurate``; then the run goes ahead with
+    status ``inaccurate`` (docs/reliability.md).  More than
+    :data:`cosim.core.limits.MAX_MACRO_STEPS` macro steps is a one-line error unless ``allow_large``.
+    A path ending in ``.ssp`` is an SSP archive (``cosim export``): its components run as
+    co-simulation FMU units with its connections and settings (docs/export.md).
     """
+    if isinstance(scene, (str, Path)) and str(scene).endswith(".ssp"):
+        return _run_ssp(
+            Path(scene), overrides, algorithm, step, stop_time, extrapolation, adaptive, tolerance, schedule
+        )
     sc = scene if isinstance(scene, scene_mod.Scene) else scene_mod.load(scene, overrides)
     if sc.analysis is not None:
         from cosim.analysis import analyses
@@ -48,6 +63,7 @@ def run(
         ds.attrs["versions"] = json.dumps(builder.versions(), sort_keys=True)
         ds.attrs["scene_overrides"] = json.dumps(overrides or {}, sort_keys=True)
         return ds
+    _check_cost(sc, step, stop_time, allow_large)
     assembly = builder.assemble(sc, stop_time=stop_time)
     settings = _settings(assembly, sc, algorithm, step, stop_time, extrapolation, adaptive, tolerance)
     replay = None
@@ -55,15 +71,68 @@ def run(
         from cosim.schedule import replay as replay_mod
 
         replay = replay_mod.load(schedule)
+        replay_mod.check_scene(replay, sc.name, sc.text)
         replay_unit = replay_mod.attach_schedule(assembly, replay, str(replay.attrs["coil"]))
+    too_long = _time_scale_check(sc, assembly, settings, accept_inaccurate)
+    from cosim.analysis import preflight
+
+    preflight.check_bodies(sc, assembly, settings)  # coincident or overlapping bodies, before any step
     result = builder.simulate(assembly, settings)
+    if too_long and result.status in ("ok", "inaccurate"):
+        result.status = "inaccurate"
+        result.message = f"{result.message}; {too_long}" if result.message else too_long
+    requested, settings.algorithm = settings.algorithm, result.algorithm or settings.algorithm
     attrs = _run_attrs(sc, assembly, settings, overrides)
+    attrs["algorithm_requested"] = requested  # "auto" and what it chose: attrs["algorithm"]
     from cosim.analysis import outcomes
 
     ds = outcomes.describe(assembly, results.to_dataset(result, attrs, sc.report))
     if replay is not None:
         ds = replay_mod.describe(ds, replay, assembly, replay_unit.name)
     return ds
+
+
+def _run_ssp(
+    path: Path,
+    overrides: dict[str, Any] | None,
+    algorithm: str | None,
+    step: float | None,
+    stop_time: float | None,
+    *unsupported: Any,
+) -> xr.Dataset:
+    """``run`` of an SSP archive: only the algorithm, the step and the stop time can be changed."""
+    from cosim.export import ssp_run
+
+    if overrides or any(v is not None for v in unsupported):
+        raise CosimError(
+            f"{path}: an SSP archive takes only --algorithm, --step and --stop-time "
+            "(export the scene again to change anything else)"
+        )
+    return ssp_run.run(path, algorithm=algorithm, step=step, stop_time=stop_time)
+
+
+def _check_cost(sc: scene_mod.Scene, step: float | None, stop_time: float | None, allow_large: bool) -> None:
+    """A finite, positive step and stop time, and at most ``MAX_MACRO_STEPS`` steps (before anything is built)."""
+    for name, value in (("--step", step), ("--stop-time", stop_time)):
+        if value is not None and not (math.isfinite(value) and value > 0):
+            raise CosimError(f"{name} must be a positive finite number of seconds, got {value}")
+    h = step if step is not None else float((sc.master or {})["step"])
+    t_end = stop_time if stop_time is not None else float(sc.scene["stop_time"])
+    limits.check_steps(t_end / h, allow_large, f"run of scene {sc.name}")
+
+
+def _time_scale_check(
+    sc: scene_mod.Scene, assembly: builder.Assembly, settings: MasterSettings, accept: bool
+) -> str:
+    """The macro step against the scene's fastest coupled time scale (:mod:`cosim.config.timescales`):
+    an error, or (``accept``) the reason the run will be marked ``inaccurate``; empty when it resolves it."""
+    if settings.adaptive:
+        return ""  # the adaptive step finds its own (a monolithic run samples its outputs at the step)
+    values = {name: p.values for name, p in assembly.parameter_sets.items()}
+    reason = timescales.check_step(settings.step, timescales.coupled(sc.parts, sc.connections, values))
+    if reason and not accept:
+        raise InputError(sc.source, "master.step", f"{reason} (or --accept-inaccurate)")
+    return reason
 
 
 def _settings(

@@ -6,7 +6,11 @@ voltage ``V`` [V].
 * ``L di/dt = V - R(T) i`` with ``R(T) = R20 (1 + α (T - 293.15 K))``;
 * ``C_th dT/dt = R(T) i² - (T - T_amb) / R_th``;
 * moment along the coil axis from :func:`cosim_models.magnetics.electromagnet_moment`
-  (solenoid plus a soft core whose magnetisation follows the sign of ``i``).
+  (solenoid plus a soft core whose magnetisation follows the sign of ``i``), with the
+  core law ``core_law``: ``"paper"`` (the paper's remanence ``M_r V_core tanh(i/i_ref)``) or
+  ``"soft_iron"`` (magnetisation induced by the winding's field, limited by the core's
+  demagnetising factor and its saturation, plus an optional residual after switch-off held by
+  a memory state ``s``; docs/physics.md, "Magnet and electromagnet moments").
 
 ``thermal=False`` builds the isothermal variant: no temperature state, the
 winding held at ``T_amb``.  Scenes use it only when the loader has shown that
@@ -27,8 +31,8 @@ import casadi as ca
 
 from . import T_REF
 from .block import Block, Var
-from .magnetics import electromagnet_moment
-from .vec import fmax
+from .magnetics import CORE_LAWS, electromagnet_moment, soft_iron_constants
+from .vec import fmax, tanh
 
 PARAMS = (
     Var("R20", "Ohm", "winding resistance at 20 degC", check="positive"),
@@ -72,6 +76,20 @@ DRIVER_PARAMS = (
 
 DRIVEN_OUTPUTS = (*OUTPUTS, Var("voltage", "V", "voltage applied by the current driver"))
 
+SOFT_IRON_FMU = (
+    Var("core_saturation_moment", "A.m2", "saturation moment M_s V_core of the core", check="nonnegative"),
+    Var(
+        "core_soft_current_scale",
+        "A",
+        "current i_s of the soft-iron law m_core = M_s V tanh(i/i_s)",
+        check="positive",
+    ),
+    Var("core_residual_moment", "A.m2", "residual moment of the core after switch-off", check="nonnegative"),
+    Var("core_switch_current", "A", "current whose mean field is the coercive field", check="positive"),
+)
+"""FMU parameters of the ``soft_iron`` core law, derived from the parameter file by
+:func:`cosim_models.magnetics.soft_iron_constants`."""
+
 
 def resistance(T: Any, R20: Any, alpha: Any) -> Any:
     """R(T) = R20 (1 + α (T - 293.15 K)) [Ω]."""
@@ -97,31 +115,61 @@ def driver_voltage(i: Any, T: Any, i_ref: Any, p: dict[str, Any]) -> Any:
     return -fmax(-fmax(command, -v_max), -v_max)  # min(max(command, -V_max), V_max)
 
 
-def coil_outputs(i: Any, T: Any, p: dict[str, Any]) -> list[Any]:
-    """Outputs in the order of :data:`OUTPUTS`."""
+def coil_outputs(i: Any, T: Any, p: dict[str, Any], memory: Any = None) -> list[Any]:
+    """Outputs in the order of :data:`OUTPUTS`; ``memory`` is the soft-iron core's state ``s``
+    (``None``: the paper's law)."""
     R = resistance(T, p["R20"], p["alpha"])
-    m = electromagnet_moment(
-        i, p["turns"], p["area"], p["core_remanence"], p["core_volume"], p["core_current_scale"]
-    )
+    if memory is None:
+        m = electromagnet_moment(
+            i, p["turns"], p["area"], p["core_remanence"], p["core_volume"], p["core_current_scale"]
+        )
+    else:
+        m = soft_iron_moment(i, memory, p)
     return [i, T, R, R * i**2, m, p["T_limit"] - T]
 
 
-def block(values: dict[str, float], thermal: bool = True) -> Block:
-    """The coil :class:`Block` with parameter ``values`` (SI, keys of :data:`PARAMS`)."""
-    return _block(values, thermal, driven=False)
+def soft_iron_moment(i: Any, s: Any, p: dict[str, Any]) -> Any:
+    """Moment [A·m²] of the ``soft_iron`` law: ``N S i + M_s V tanh(i/i_s) + m_res s``."""
+    induced = p["core_saturation_moment"] * tanh(i / p["core_soft_current_scale"])
+    return p["turns"] * i * p["area"] + induced + p["core_residual_moment"] * s
 
 
-def driven_block(values: dict[str, float], thermal: bool = True) -> Block:
+def memory_derivative(i: Any, s: Any, p: dict[str, Any]) -> Any:
+    """ds/dt [1/s] of the core's memory ``s`` in [-1, 1] (the sign of its residual).
+
+    ``ds/dt = (R20/L) tanh(x²) (tanh(8x) − s)``, ``x = i / i_c`` with ``i_c`` the current whose
+    mean field is the coercive field (a smoothed hysteron): above ``i_c`` the memory moves to
+    the sign of the current within a few ``L/R20``; below ``i_c/2`` it barely moves, so at zero
+    current it holds.  Smoothing cost: a switch-off through ``i_c`` at the electrical time
+    constant keeps 99.4 % of the residual (docs/physics.md).
+    """
+    x = i / p["core_switch_current"]
+    return (p["R20"] / p["L"]) * tanh(x * x) * (tanh(8.0 * x) - s)
+
+
+def block(values: dict[str, float], thermal: bool = True, core_law: str = "paper") -> Block:
+    """The coil :class:`Block` with parameter ``values`` (SI, keys of :data:`PARAMS`; for
+    ``core_law = "soft_iron"`` also the geometry and :data:`~cosim_models.magnetics.SOFT_IRON`)."""
+    return _block(values, thermal, driven=False, core_law=core_law)
+
+
+def driven_block(values: dict[str, float], thermal: bool = True, core_law: str = "paper") -> Block:
     """The current-driven coil :class:`Block`: input ``current_setpoint`` [A].
 
     ``values`` holds the keys of :data:`PARAMS` and :data:`DRIVER_PARAMS` (SI);
     the outputs are :data:`OUTPUTS` plus the applied ``voltage`` [V].
     """
-    return _block(values, thermal, driven=True)
+    return _block(values, thermal, driven=True, core_law=core_law)
 
 
-def _block(values: dict[str, float], thermal: bool, driven: bool) -> Block:
-    params = PARAMS + DRIVER_PARAMS if driven else PARAMS
+def _block(values: dict[str, float], thermal: bool, driven: bool, core_law: str = "paper") -> Block:
+    if core_law not in CORE_LAWS:
+        raise ValueError(f"unknown core law {core_law!r} (known: {', '.join(CORE_LAWS)})")
+    soft = core_law == "soft_iron"
+    params: tuple[Var, ...] = PARAMS + DRIVER_PARAMS if driven else PARAMS
+    if soft:
+        params = params + SOFT_IRON_FMU
+        values = {**values, **soft_iron_constants(values)}
     ps = ca.SX.sym("p", len(params))
     p = {var.name: ps[k] for k, var in enumerate(params)}
     u = ca.SX.sym("u", 1)
@@ -141,9 +189,18 @@ def _block(values: dict[str, float], thermal: bool, driven: bool) -> Block:
     V = driver_voltage(i, T, u[0], p) if driven else u[0]
     di, dT = coil_derivatives(i, T, V, p)
     xdot = ca.vertcat(di, dT) if thermal else di
-    outputs = coil_outputs(i, T, p) + ([V] if driven else [])
+    memory = None
+    if soft:  # the core's memory state s, last
+        s = ca.SX.sym("s", 1)
+        memory = s[0]
+        x = ca.vertcat(x, s)
+        xdot = ca.vertcat(xdot, memory_derivative(i, memory, p))
+        states = (*states, Var("s", "1", "soft-iron core memory: sign of the residual (state)"))
+        x0 = (*x0, 0.0)
+    outputs = coil_outputs(i, T, p, memory) + ([V] if driven else [])
     y = ca.vertcat(*outputs)
     name = ("coil_current_driven" if driven else "coil") + ("" if thermal else "_isothermal")
+    name += "_soft_iron" if soft else ""
     f = ca.Function(name, [x, u, ps], [xdot, y], ["x", "u", "p"], ["xdot", "y"])
     if driven:
         inputs = (Var("current_setpoint", "A", "current set-point i_ref of the driver"),)
@@ -158,5 +215,6 @@ def _block(values: dict[str, float], thermal: bool, driven: bool) -> Block:
         function=f,
         x0=x0,
         p0=tuple(float(values[var.name]) for var in params),
-        options={"thermal": thermal, "drive": "current"} if driven else {"thermal": thermal},
+        options=({"thermal": thermal, "drive": "current"} if driven else {"thermal": thermal})
+        | ({"core_law": core_law} if soft else {}),
     )

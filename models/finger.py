@@ -21,6 +21,11 @@ Dynamics, with generalised coordinates ``q = (θ_1..θ_n, ψ_1..ψ_n)`` [rad]::
 
 The magnet axis is the tip frame's ``axis_local`` (default local -z: the pad
 normal), output in world coordinates.
+
+The block (and its FMU) computes ``q''`` by the articulated-body algorithm
+(:func:`recursive_function`, O(n), one CasADi function call per segment and
+pass); :func:`reference_function` forms ``M(q)`` and solves it, the former
+formulation, kept to test the recursive one (docs/performance.md).
 """
 
 from __future__ import annotations
@@ -120,6 +125,149 @@ def _dynamics(n: int) -> ca.Function:
     return ca.Function("finger_dynamics", [q, qd, u, ps], [M, b, ca.vertcat(*y)])
 
 
+def _skew(a: Any) -> Any:
+    """The cross-product matrix of the 3-vector ``a``."""
+    return ca.vertcat(ca.horzcat(0, -a[2], a[1]), ca.horzcat(a[2], 0, -a[0]), ca.horzcat(-a[1], a[0], 0))
+
+
+def _crm(v: Any, m: Any) -> Any:
+    """Spatial motion cross product ``v × m`` (Plücker vectors ``(ω; v_O)`` about the world origin)."""
+    w, vo = v[:3], v[3:]
+    return ca.vertcat(ca.cross(w, m[:3]), ca.cross(w, m[3:]) + ca.cross(vo, m[:3]))
+
+
+def _crf(v: Any, f: Any) -> Any:
+    """Spatial force cross product ``v ×* f`` (forces ``(n_O; f)`` about the world origin)."""
+    w, vo = v[:3], v[3:]
+    return ca.vertcat(ca.cross(w, f[:3]) + ca.cross(vo, f[3:]), ca.cross(w, f[3:]))
+
+
+def _point_inertia(m: Any, p: Any) -> Any:
+    """Spatial inertia about the world origin of a point mass ``m`` [kg] at ``p`` [m]."""
+    P = _skew(p)
+    return ca.vertcat(ca.horzcat(-m * P @ P, m * P), ca.horzcat(-m * P, m * ca.SX.eye(3)))
+
+
+def _segment_functions() -> tuple[ca.Function, ca.Function, ca.Function]:
+    """One segment (its two revolute joints: lateral about the parent's z, flexion about the new y,
+    both through the parent node; its point mass at its end node) of the three passes of the
+    articulated-body algorithm, as CasADi functions the chain calls once per segment.
+
+    ``out``: rotation, end node, spatial velocity, joint axes ``S`` and velocity products ``c``,
+    the point mass's spatial inertia and bias force.  ``in``: the segment's articulated inertia
+    and bias force handed to its parent, and the joint terms ``U = I^A S``, ``D = Sᵀ U``,
+    ``u = τ - Sᵀ p^A`` of both joints (the body between the two joints is massless).
+    ``acc``: both joint accelerations and the segment's spatial acceleration."""
+    S = ca.SX.sym
+    R0, o, v0 = S("R", 3, 3), S("o", 3), S("v", 6)
+    psi, th, dpsi, dth, length, m = S("psi"), S("th"), S("dpsi"), S("dth"), S("l"), S("m")
+    az = R0[:, 2]
+    Sz = ca.vertcat(az, ca.cross(o, az))
+    vm = v0 + Sz * dpsi
+    cz = _crm(vm, Sz * dpsi)
+    Rm = R0 @ _rot_z(psi)
+    ay = Rm[:, 1]
+    Sy = ca.vertcat(ay, ca.cross(o, ay))
+    vj = vm + Sy * dth
+    cy = _crm(vj, Sy * dth)
+    Rj = Rm @ _rot_y(th)
+    pj = o + Rj @ ca.vertcat(length, 0, 0)
+    inertia = _point_inertia(m, pj)
+    pA = _crf(vj, inertia @ vj)
+    out = ca.Function(
+        "finger_segment_out",
+        [R0, o, v0, psi, th, dpsi, dth, length, m],
+        [Rj, pj, vj, Sz, Sy, cz, cy, inertia, pA],
+    )
+    IA, pAj, tz, ty = S("IA", 6, 6), S("pA", 6), S("tz"), S("ty")
+    Szs, Sys, czs, cys = S("Sz", 6), S("Sy", 6), S("cz", 6), S("cy", 6)
+    Uy = IA @ Sys
+    Dy = ca.dot(Sys, Uy)
+    uy = ty - ca.dot(Sys, pAj)
+    Im = IA - Uy @ Uy.T / Dy
+    pm = pAj + Im @ cys + Uy * uy / Dy
+    Uz = Im @ Szs
+    Dz = ca.dot(Szs, Uz)
+    uz = tz - ca.dot(Szs, pm)
+    Ip = Im - Uz @ Uz.T / Dz
+    pp = pm + Ip @ czs + Uz * uz / Dz
+    inw = ca.Function(
+        "finger_segment_in", [IA, pAj, Szs, Sys, czs, cys, tz, ty], [Ip, pp, Uz, Dz, uz, Uy, Dy, uy]
+    )
+    a0 = S("a", 6)
+    Uzs, Uys, Dzs, Dys, uzs, uys = S("Uz", 6), S("Uy", 6), S("Dz"), S("Dy"), S("uz"), S("uy")
+    a1 = a0 + czs
+    ddpsi = (uzs - ca.dot(Uzs, a1)) / Dzs
+    a2 = a1 + Szs * ddpsi + cys
+    ddth = (uys - ca.dot(Uys, a2)) / Dys
+    aj = a2 + Sys * ddth
+    acc = ca.Function(
+        "finger_segment_acc", [a0, Szs, Sys, czs, cys, Uzs, Uys, Dzs, Dys, uzs, uys], [ddpsi, ddth, aj]
+    )
+    return out, inw, acc
+
+
+def recursive_function(n: int) -> ca.Function:
+    """(x, u, p) -> (xdot, y) of the chain by the articulated-body algorithm (Featherstone 2008,
+    ch. 7) in world coordinates: O(n) operations, the segment functions called n times each (the
+    generated C code holds each once).  Gravity enters as the base's spatial acceleration
+    ``(0; -g)``; the tip force ``F`` and torque ``τ`` act on the last segment as ``(p_n × F + τ; F)``.
+    The same equations as :func:`reference_function`, which forms ``M(q)`` and solves it."""
+    out_f, in_f, acc_f = _segment_functions()
+    X = ca.MX.sym("x", 4 * n)
+    U = ca.MX.sym("u", 7)
+    P = ca.MX.sym("p", len(PARAMS))
+    p = {var.name: P[k] for k, var in enumerate(PARAMS)}
+    th, psi = X[:n], X[n : 2 * n]
+    dth, dpsi = X[2 * n : 3 * n], X[3 * n :]
+    pressure, force, torque = U[0], U[1:4], U[4:7]
+    g = ca.vertcat(p["gravity_x"], p["gravity_y"], p["gravity_z"])
+    R = _rot_z(p["base_yaw"])
+    o = ca.vertcat(p["base_x"], p["base_y"], p["base_z"])
+    v = ca.MX.zeros(6)
+    seg: list[dict[str, Any]] = []
+    for j in range(n):
+        m = p["segment_mass"] + (p["tip_mass"] if j == n - 1 else 0)
+        R, pj, v, Sz, Sy, cz, cy, inertia, pA = out_f(
+            R, o, v, psi[j], th[j], dpsi[j], dth[j], p["segment_length"], m
+        )
+        seg.append(dict(R=R, p=pj, v=v, Sz=Sz, Sy=Sy, cz=cz, cy=cy, I=inertia, pA=pA, m=m))
+        o = pj
+    tip = seg[-1]
+    seg[-1]["pA"] = tip["pA"] - ca.vertcat(ca.cross(tip["p"], force) + torque, force)
+    tz = -p["k_lat"] * psi - p["d_lat"] * dpsi
+    ty = -p["k_flex"] * (th - p["bend_per_pressure"] * pressure) - p["d_flex"] * dth
+    IA, pA = seg[-1]["I"], seg[-1]["pA"]
+    inv: list[Any] = [None] * n
+    for j in range(n - 1, -1, -1):
+        s = seg[j]
+        Ip, pp, Uz, Dz, uz, Uy, Dy, uy = in_f(IA, pA, s["Sz"], s["Sy"], s["cz"], s["cy"], tz[j], ty[j])
+        inv[j] = (Uz, Dz, uz, Uy, Dy, uy)
+        if j > 0:
+            IA, pA = seg[j - 1]["I"] + Ip, seg[j - 1]["pA"] + pp
+    a = ca.vertcat(0, 0, 0, -g)
+    ddth, ddpsi = [], []
+    for j in range(n):
+        s = seg[j]
+        Uz, Dz, uz, Uy, Dy, uy = inv[j]
+        dp_, dt_, a = acc_f(a, s["Sz"], s["Sy"], s["cz"], s["cy"], Uz, Uy, Dz, Dy, uz, uy)
+        ddpsi.append(dp_)
+        ddth.append(dt_)
+    xdot = ca.vertcat(dth, dpsi, *ddth, *ddpsi)
+
+    def vel(s: dict[str, Any]) -> Any:  # the velocity of the segment's end node [m/s]
+        return s["v"][3:] + ca.cross(s["v"][:3], s["p"])
+
+    kinetic = sum(0.5 * s["m"] * ca.sumsqr(vel(s)) for s in seg)
+    potential = -sum(s["m"] * ca.dot(g, s["p"]) for s in seg)
+    stiff_e = 0.5 * (
+        p["k_flex"] * ca.sumsqr(th - p["bend_per_pressure"] * pressure) + p["k_lat"] * ca.sumsqr(psi)
+    )
+    axis = tip["R"] @ ca.vertcat(p["axis_local_x"], p["axis_local_y"], p["axis_local_z"])
+    y = [tip["p"], axis, vel(tip)] + [seg[k]["p"] for k in range(n - 1)] + [kinetic + potential + stiff_e]
+    return ca.Function(f"finger{n}", [X, U, P], [xdot, ca.vertcat(*y)], ["x", "u", "p"], ["xdot", "y"])
+
+
 def outputs(n: int) -> tuple[Var, ...]:
     out = [Var(f"tip_position_{c}", "m", f"magnet node position {c}") for c in XYZ]
     out += [Var(f"tip_axis_{c}", "1", f"magnet axis (unit vector) {c}") for c in XYZ]
@@ -152,14 +300,7 @@ INPUTS = (
 def block(values: dict[str, float], segments: int) -> Block:
     """The finger :class:`Block` with ``segments`` joints and parameter ``values`` (SI)."""
     n = int(segments)
-    dyn = _dynamics(n)
-    x = ca.MX.sym("x", 4 * n)
-    u = ca.MX.sym("u", 7)
-    ps = ca.MX.sym("p", len(PARAMS))
-    q, qd = x[: 2 * n], x[2 * n :]
-    M, b, y = dyn(q, qd, u, ps)
-    qdd = ca.solve(M, b, "ldl")
-    f = ca.Function(f"finger{n}", [x, u, ps], [ca.vertcat(qd, qdd), y], ["x", "u", "p"], ["xdot", "y"])
+    f = recursive_function(n)
     return Block(
         name=f"finger{n}",
         states=states(n),
@@ -171,6 +312,19 @@ def block(values: dict[str, float], segments: int) -> Block:
         p0=tuple(float(values[var.name]) for var in PARAMS),
         options={"segments": n},
     )
+
+
+def reference_function(n: int) -> ca.Function:
+    """(x, u, p) -> (xdot, y) by the former formulation: ``M(q)`` and ``b(q, q')`` as one expanded
+    expression, ``q'' = M⁻¹ b`` by an LDL factorisation (O(n³); kept to test the recursive one)."""
+    dyn = _dynamics(n)
+    x = ca.MX.sym("x", 4 * n)
+    u = ca.MX.sym("u", 7)
+    ps = ca.MX.sym("p", len(PARAMS))
+    q, qd = x[: 2 * n], x[2 * n :]
+    M, b, y = dyn(q, qd, u, ps)
+    qdd = ca.solve(M, b, "ldl")
+    return ca.Function(f"finger{n}", [x, u, ps], [ca.vertcat(qd, qdd), y], ["x", "u", "p"], ["xdot", "y"])
 
 
 def static_function(n: int) -> ca.Function:

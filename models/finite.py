@@ -63,7 +63,7 @@ import numpy as np
 from scipy.spatial.transform import Rotation
 
 from . import vec as v
-from .magnetics import dipole_force, dipole_torque, remanent_magnetisation
+from .magnetics import core_moment_constants, dipole_force, dipole_torque, remanent_magnetisation
 
 FD_STEP = 1e-6
 """Finite-difference step [m] of the field gradient on magnet cells (1e-4 of the smallest element size)."""
@@ -143,13 +143,20 @@ def magnet_geometry(values: dict[str, float]) -> MagnetGeometry:
     return MagnetGeometry(float(values["diameter"]), float(values["height"]))
 
 
-def coil_geometry(values: dict[str, float], loops: int = 20) -> CoilGeometry:
+def coil_geometry(values: dict[str, float], loops: int = 20, core_law: str = "paper") -> CoilGeometry:
     """Geometry of a coil from its parameter-set values.
 
     Uses ``turns``, ``area``, ``length``, ``diameter`` (core diameter),
     ``core_volume``, ``core_remanence``, ``core_current_scale``; the winding
-    and the core share ``length``.
+    and the core share ``length``.  ``core_law = "soft_iron"``: the core's moment law is the
+    soft-iron one, same form ``b tanh(i/c)`` (:func:`cosim_models.magnetics.core_moment_constants`;
+    its residual after switch-off is not part of the inversion and must be zero).
     """
+    if core_law != "paper":
+        if values.get("core_residual", 0.0) != 0.0:
+            raise ValueError("the finite law needs core_residual = 0 with the soft_iron core law")
+        remanence, scale = core_moment_constants(values, core_law)
+        values = {**values, "core_remanence": remanence, "core_current_scale": scale}
     return CoilGeometry(
         turns=float(values["turns"]),
         area=float(values["area"]),

@@ -21,6 +21,8 @@
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import xarray as xr
 from cosim_models import coil as coil_model
@@ -82,6 +84,14 @@ def run_funnel(sc: Scene) -> xr.Dataset:
         raise InputError(
             src, "analysis.start", f"expected a start at least the contact distance {d_c * 1e3:g} mm away"
         )
+    if a["directions"] < 3:
+        raise InputError(
+            src,
+            "analysis.directions",
+            f"expected at least 3 directions around a point, got {a['directions']}",
+        )
+    if a["rings"] * a["directions"] > 100_000:
+        raise InputError(src, "analysis.rings", "expected rings x directions <= 100000 points per step")
     i, j = _PLANES[a["plane"]]
     rho = np.repeat(np.arange(1, a["rings"] + 1) / a["rings"], a["directions"]) * a["radius"]
     phi = np.tile(np.arange(a["directions"]) * 2 * np.pi / a["directions"], a["rings"])
@@ -165,6 +175,14 @@ def run_thin_object(sc: Scene) -> xr.Dataset:
     t_min, t_max = a["thickness"]
     if not 0 <= t_min < t_max:
         raise InputError(src, "analysis.thickness", "expected 0 <= min < max")
+    if a["points"] < 2:
+        raise InputError(
+            src, "analysis.points", f"expected at least 2 points from min to max, got {a['points']}"
+        )
+    if a["voltage"] == 0:
+        raise InputError(
+            src, "analysis.voltage", "expected a non-zero voltage (no current: no holding force to analyse)"
+        )
     current = abs(a["voltage"]) / coil_model.resistance(v["T_amb"], v["R20"], v["alpha"])
     moment = float(
         electromagnet_moment(
@@ -213,9 +231,15 @@ def run_thin_object(sc: Scene) -> xr.Dataset:
         coords={"thickness": ("thickness", t, {"units": "m", "long_name": "object thickness"})},
     )
     ds.attrs["parameter_sources"] = str(pset.sources)
+    if math.isnan(t_star):
+        holds = f"does not hold {a['object_mass'] * 1e3:g} g with mu = {a['friction']:g} at any thickness"
+    elif math.isinf(t_star):
+        holds = f"holds {a['object_mass'] * 1e3:g} g with mu = {a['friction']:g} beyond 10 m"
+    else:
+        holds = f"holds {a['object_mass'] * 1e3:g} g with mu = {a['friction']:g} up to {t_star * 1e3:.2f} mm"
     ds.attrs["outcome"] = (
         f"holding force {force[0]:.3g} N at {t_min * 1e3:g} mm, {force[-1]:.3g} N at {t_max * 1e3:g} mm; "
-        f"holds {a['object_mass'] * 1e3:g} g with mu = {a['friction']:g} up to {t_star * 1e3:.2f} mm"
+        + holds
     )
     return ds
 

@@ -25,6 +25,7 @@ from typing import Any
 import numpy as np
 import xarray as xr
 
+from cosim.core import files
 from cosim.core.events import contact_time
 from cosim.master import Result
 from cosim.parts import REGISTRY
@@ -97,18 +98,44 @@ def _clean_attrs(attrs: dict[str, Any]) -> dict[str, Any]:
     return out
 
 
-def write(ds: xr.Dataset, path: str | Path) -> Path:
-    """Write ``ds`` to HDF5 (netCDF-4 layout via h5netcdf); returns the path."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_suffix(path.suffix + ".tmp")
-    ds.to_netcdf(tmp, engine="h5netcdf", invalid_netcdf=False)
-    tmp.replace(path)
-    return path
+LOCK_WAIT_SECONDS = 10.0
+"""How long :func:`write` waits for another process writing the same path (e.g. a second run) [s]."""
+
+
+def to_bytes(ds: xr.Dataset) -> bytes | memoryview:
+    """``ds`` as the bytes of an HDF5 file (netCDF-4 layout via h5netcdf), built in memory.
+
+    Never through an HDF5 file on disk: when HDF5's own write or close fails (a full disk), h5py
+    keeps a half-closed file whose later close (xarray's file-manager finaliser) segfaults.
+    Dask's synchronous scheduler for the call: with a Dask client active, xarray would otherwise
+    take a distributed lock named after the in-memory buffer, which the scheduler does not know."""
+    try:
+        import dask
+    except ImportError:
+        return ds.to_netcdf(engine="h5netcdf", invalid_netcdf=False)
+    with dask.config.set(scheduler="synchronous"):
+        return ds.to_netcdf(engine="h5netcdf", invalid_netcdf=False)
+
+
+def write(ds: xr.Dataset, path: str | Path, lock: bool = True) -> Path:
+    """Write ``ds`` to HDF5 at ``path`` (a regular file, or a new one); returns the path.
+
+    The file is serialised in memory (:func:`to_bytes`) and written atomically
+    (:func:`cosim.core.files.atomic_write_bytes`: per-process temporary name, fsync, rename), so
+    ``path`` is always the old file or the new one.  ``lock``: hold the path's lock while writing
+    (waits up to :data:`LOCK_WAIT_SECONDS` for another writer).  A path that cannot be an output, a
+    full disk or a read-only directory is one :class:`~cosim.errors.OutputError` line."""
+    target = files.check_output(path, "dataset")
+    data = to_bytes(ds)
+    if not lock:
+        return files.atomic_write_bytes(target, data, "dataset")
+    with files.lock(target, "dataset", wait=LOCK_WAIT_SECONDS):
+        return files.atomic_write_bytes(target, data, "dataset")
 
 
 def read(path: str | Path) -> xr.Dataset:
-    """Open a result written by :func:`write` (loaded into memory, file closed)."""
+    """Open a result written by :func:`write` (loaded into memory, file closed); only regular files."""
+    path = files.check_input(path, "dataset")
     with xr.open_dataset(path, engine="h5netcdf") as ds:
         return ds.load()
 

@@ -15,12 +15,12 @@ model variables: :data:`cosim.parts.PARAMETER_SCHEMAS`).
 from __future__ import annotations
 
 import hashlib
-import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 
 from cosim_models import PARAMETERS_DIR
 
+from cosim.core import limits
 from cosim.core.schema import quantity
 from cosim.errors import InputError
 from cosim.parts import PARAMETER_SCHEMAS
@@ -75,12 +75,9 @@ def load(
     values; each is a ``{value, unit}`` table checked like the file's own.
     """
     path = resolve(name_or_path, source, key)
-    text = path.read_text()
+    text = limits.read_text(path, "parameter file")
     where = str(path)
-    try:
-        data = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise InputError(where, "<file>", f"invalid TOML ({exc})") from None
+    data = limits.parse_toml(text, where)
     extra = sorted(set(data) - {"description", "values"})
     if extra:
         raise InputError(where, extra[0], "unknown key (allowed: description, values)")

@@ -20,6 +20,7 @@ from typing import Any
 from cosim_models import SCENES_DIR, STANDARD_GRAVITY
 
 from cosim.config import params
+from cosim.core import limits
 from cosim.core.algorithms import ERROR_ESTIMATES
 from cosim.core.schema import Field, validate
 from cosim.errors import InputError
@@ -38,7 +39,7 @@ SCENE = {
     "gravity": F("vector", "m/s2", required=False, default=[0.0, 0.0, -STANDARD_GRAVITY]),
 }
 MASTER = {
-    "algorithm": F("str", choices=ALGORITHMS, required=False, default="gauss-seidel"),
+    "algorithm": F("str", choices=ALGORITHMS, required=False, default="auto"),
     "step": F("quantity", "s", "positive"),
     "order": F("list", required=False, default=[]),
     "rtol": F("float", check="positive", required=False, default=DEFAULT_RTOL),
@@ -54,6 +55,10 @@ MASTER = {
     "error_estimate": F("str", choices=ERROR_ESTIMATES, required=False),
     "tolerance_control": F("str", choices=TOLERANCE_CONTROLS, required=False),
     "max_passes": F("int", check="positive", required=False),
+    "cvode_history": F("bool", required=False),  # CVODE continues across macro steps (docs/performance.md)
+    # the coupling error estimate of fixed-step runs (docs/reliability.md)
+    "accuracy": F("float", check="positive", required=False),
+    "error_samples": F("int", check="nonnegative", required=False, maximum=10_000),
 }
 ANALYSES: dict[str, dict[str, Field]] = {
     # paper eq. 1, Fig. 1: sequential funnels of a free dipole near a fixed one
@@ -139,9 +144,11 @@ class Scene:
 def resolve(name_or_path: str | Path) -> Path:
     path = Path(name_or_path)
     if path.suffix == ".toml":
-        if not path.exists():
+        if not (path.exists() or path.is_symlink()):
             raise InputError(str(path), "<file>", "scene file not found")
         return path
+    if len(str(name_or_path)) > 255 or not re.fullmatch(r"[\w.-]+", str(name_or_path)):
+        raise InputError(str(name_or_path)[:80], "<scene>", "expected a bundled scene name or a .toml path")
     bundled = SCENES_DIR / f"{name_or_path}.toml"
     if bundled.exists():
         return bundled
@@ -163,11 +170,11 @@ def _endpoint(source: str, key: str, text: Any, parts: dict[str, Any]) -> tuple[
 def parse_value(text: str) -> Any:
     """A ``--set`` value: ``12``, ``12 V``, ``[25, 10, 4] mm``, ``true``, ``dipole``."""
     text = text.strip()
-    m = re.fullmatch(r"(\[[^\]]*\]|[-+0-9.eE]+)\s*([^\s\[\]]*)", text)
+    m = re.fullmatch(r"(\[[^\]]*\]|[-+]?(?:nan|inf)(?=\s|$)|[-+0-9.eE_]+)\s*([^\s\[\]]*)", text)
     if m and m.group(1):
         try:
             value = tomllib.loads(f"v = {m.group(1)}")["v"]
-        except tomllib.TOMLDecodeError:
+        except (tomllib.TOMLDecodeError, ValueError):
             return text
         return (value, m.group(2) or None)
     if text in ("true", "false"):
@@ -214,14 +221,12 @@ def apply_overrides(data: dict[str, Any], overrides: dict[str, Any], source: str
 def load(name_or_path: str | Path, overrides: dict[str, Any] | None = None) -> Scene:
     """Load, override and validate a scene (bundled name or path)."""
     path = resolve(name_or_path)
-    text = path.read_text()
+    text = limits.read_text(path, "scene file")
     source = str(path)
-    try:
-        raw = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise InputError(source, "<file>", f"invalid TOML ({exc})") from None
+    raw = limits.parse_toml(text, source)
     if overrides:
         raw = apply_overrides(raw, overrides, source)
+        limits.check_tree(raw, source)
     return from_dict(raw, source, text)
 
 
@@ -229,6 +234,12 @@ def from_dict(raw: dict[str, Any], source: str, text: str = "") -> Scene:
     """Validate a scene's raw TOML data (``source`` names the file in errors)."""
     top = validate(source, "", raw, TOP)
     scene = validate(source, "scene", top["scene"], SCENE)
+    if not re.fullmatch(r"[A-Za-z0-9_][\w.-]{0,99}", scene["name"]):
+        raise InputError(
+            source,
+            "scene.name",
+            f"expected a name of letters, digits, '_', '-' and '.' (no path), got {scene['name'][:40]!r}",
+        )
     if top["analysis"] is not None:
         return _analysis_scene(source, text, raw, top, scene)
     for key in ("master", "parts", "connections"):
@@ -293,11 +304,21 @@ def _connections(source: str, conns_raw: Any, parts: dict[str, Any]) -> list[tup
     if not isinstance(conns_raw, list):
         raise InputError(source, "connections", "expected [[connections]] tables")
     connections = []
+    fed: dict[tuple[str, str], tuple[int, str]] = {}  # input port -> (connection, its source)
     for k, c in enumerate(conns_raw):
         key = f"connections[{k}]"
         c = validate(source, key, c, {"from": F("str"), "to": F("str")})
         a = _endpoint(source, f"{key}.from", c["from"], parts)
         b = _endpoint(source, f"{key}.to", c["to"], parts)
+        if b in fed:
+            j, first = fed[b]
+            raise InputError(
+                source,
+                f"{key}.to",
+                f"input '{c['to']}' is already fed by connections[{j}] from '{first}'; "
+                f"a second source '{c['from']}' would silently win (one source per input)",
+            )
+        fed[b] = (k, c["from"])
         connections.append((a[0], a[1], b[0], b[1]))
     return connections
 

@@ -12,6 +12,7 @@ own dimension so that a stiffness in N·m/rad cannot be confused with a torque.
 
 from __future__ import annotations
 
+import math
 import re
 from dataclasses import dataclass
 from functools import lru_cache
@@ -50,6 +51,12 @@ _PREFIX = {"k": 1e3, "M": 1e6, "c": 1e-2, "m": 1e-3, "u": 1e-6, "µ": 1e-6, "n":
 _FACTOR = re.compile(r"^([^\d^\-]+)(?:\^?(-?\d+))?$")
 
 
+MAX_EXPONENT = 12
+"""Largest |exponent| of a unit factor (``m^12``): beyond it a prefix overflows the float range."""
+MAX_UNIT_LENGTH = 200
+"""Longest unit string."""
+
+
 class UnitError(ValueError):
     """A unit string that cannot be parsed."""
 
@@ -78,6 +85,8 @@ def parse(unit: str) -> Unit:
     text = unit.strip().replace(" ", "")
     if not text:
         raise UnitError("empty unit")
+    if len(text) > MAX_UNIT_LENGTH:
+        raise UnitError(f"unit string of {len(text)} characters (at most {MAX_UNIT_LENGTH})")
     factor, dims = 1.0, [0] * len(_DIMS)
     sign = 1
     for token in re.split(r"([*./])", text):
@@ -95,9 +104,16 @@ def parse(unit: str) -> Unit:
         if not match:
             raise UnitError(f"malformed unit factor '{token}' in '{unit}'")
         f, d = _symbol(match.group(1))
+        if len(match.group(2) or "") > 3 or abs(int(match.group(2) or 1)) > MAX_EXPONENT:
+            raise UnitError(f"exponent of '{token}' in '{unit}' beyond +-{MAX_EXPONENT}")
         exp = int(match.group(2) or 1) * sign
-        factor *= f**exp
+        try:
+            factor *= f**exp
+        except OverflowError:
+            raise UnitError(f"the scale of unit '{unit}' is beyond the float range") from None
         dims = [a + b * exp for a, b in zip(dims, d, strict=True)]
+    if not (math.isfinite(factor) and factor > 0):
+        raise UnitError(f"the scale of unit '{unit}' is beyond the float range")
     return Unit(factor, tuple(dims))
 
 

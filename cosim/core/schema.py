@@ -13,7 +13,7 @@ import math
 from dataclasses import dataclass
 from typing import Any
 
-from cosim.core import quantities
+from cosim.core import limits, quantities
 from cosim.errors import InputError
 
 
@@ -36,6 +36,15 @@ class Field:
     size: int = 3
     choices: tuple[str, ...] = ()
     doc: str = ""
+    maximum: float | None = None
+    """Largest accepted value of an ``int``/``float`` (``None``: :data:`MAX_PLAIN`, ints :data:`MAX_INT`);
+    quantities have the magnitude limit of their dimension (:func:`cosim.core.limits.magnitude_limit`)."""
+
+
+MAX_INT = 1_000_000
+"""Largest plain integer of a schema field without its own ``maximum`` (counts: points, rings, intervals)."""
+MAX_PLAIN = 1e15
+"""Largest |plain number| of a schema field without its own ``maximum``."""
 
 
 _CHECKS = {
@@ -53,6 +62,12 @@ def _number(x: Any) -> bool:
 def _check(source: str, key: str, field: Field, x: float) -> None:
     if not math.isfinite(x):
         raise InputError(source, key, f"expected a finite number, got {x}")
+    if field.kind in ("quantity", "vector"):
+        limits.check_magnitude(source, key, x, quantities.parse(field.unit).dims, field.unit)
+    else:
+        top = field.maximum if field.maximum is not None else (MAX_INT if field.kind == "int" else MAX_PLAIN)
+        if abs(x) > top:
+            raise InputError(source, key, f"expected |value| <= {top:g}, got {x:.3g} (magnitude limit)")
     ok, what = _CHECKS[field.check]
     if not ok(x):
         raise InputError(
@@ -76,14 +91,15 @@ def quantity(source: str, key: str, field: Field, raw: Any) -> Any:
         if field.kind == "vector":
             if not isinstance(value, list) or len(value) != field.size or not all(_number(c) for c in value):
                 raise InputError(source, key, f"expected a list of {field.size} numbers as value")
-            out = [quantities.to_si(float(c), unit, field.unit) for c in value]
+            out = [quantities.to_si(limits.check_finite(source, key, c), unit, field.unit) for c in value]
             for c in out:
                 if not math.isfinite(c):
                     raise InputError(source, key, "expected finite numbers")
+                limits.check_magnitude(source, key, c, quantities.parse(field.unit).dims, field.unit)
             return out
         if not _number(value):
             raise InputError(source, key, f"expected a number as value, got {type(value).__name__}")
-        x = quantities.to_si(float(value), unit, field.unit)
+        x = quantities.to_si(limits.check_finite(source, key, value), unit, field.unit)
     except quantities.UnitError as exc:
         raise InputError(source, key, f"unit mismatch: {exc}") from None
     _check(source, key, field, x)
@@ -153,7 +169,7 @@ def _plain_number(source: str, name: str, field: Field, raw: Any) -> Any:
             name,
             f"expected {'an integer' if field.kind == 'int' else 'a number'}, got {raw!r}",
         )
-    _check(source, name, field, float(raw))
+    _check(source, name, field, limits.check_finite(source, name, raw))
     return raw
 
 

@@ -44,7 +44,7 @@ import numpy as np
 from cosim.core import quantities
 from cosim.core.algorithms import InputPolynomial, PortScale, lagrange_weights
 from cosim.errors import CosimError, SimulationError
-from cosim.master import adaptive
+from cosim.master import adaptive, capabilities, cheap, error_estimate, monolithic
 from cosim.master.settings import Connection, LimitMonitor, MasterSettings
 from cosim.units import Unit
 
@@ -69,6 +69,7 @@ class Result:
     wall_time: float
     stats: dict[str, Any] = field(default_factory=dict)
     events: dict[str, float] = field(default_factory=dict)
+    algorithm: str = ""  # the algorithm that ran ("auto" resolved)
 
 
 @dataclass
@@ -119,6 +120,7 @@ class Master:
         monitors: list[LimitMonitor] | None = None,
     ) -> None:
         settings.check()
+        capabilities.check(units, settings)
         self.monitors = list(monitors or [])
         self.events: dict[str, float] = {}
         self.units = {u.name: u for u in units}
@@ -164,6 +166,7 @@ class Master:
         except CycleError as exc:
             raise CosimError(f"algebraic loop between feedthrough units: {exc.args[1]}") from None
         self._ft_stateful = [u for u in self.stateful if self._loops_through(u)]
+        self._upstream = {u.name: self._algebraic_upstream(u) for u in self.stateful}
 
         def scale(units: list[Unit], kind: str) -> PortScale:
             ports = [p for u in units for p in getattr(u, kind).values()]
@@ -177,6 +180,13 @@ class Master:
         self._n = _Counters()
         self._coupling = settings.coupling
         self._gs = settings.sweep == "gauss-seidel"
+        self.algorithm = settings.algorithm
+        if self.algorithm == "auto":  # monolithic unless a unit needs co-simulation
+            auto_mono = monolithic.chooses_monolithic(self)
+            self.algorithm = "monolithic" if auto_mono else monolithic.FALLBACK
+            self._coupling, self._gs = ("monolithic", False) if auto_mono else ("explicit", True)
+        self.extra_stats: dict[str, int] = {}  # counters of the monolithic system
+        self.coupling_estimate: error_estimate.SampledDoubling | None = None  # fixed-step runs
 
     def input_sources(self, unit: str) -> list[tuple[slice, str, slice]]:
         """Where the connected inputs of ``unit`` come from: ``(input slice, source unit, output slice)``."""
@@ -203,6 +213,19 @@ class Master:
             col += unit.n_outputs
         return outputs, units
 
+    def _algebraic_upstream(self, unit: Unit) -> list[Unit]:
+        """The algebraic units the inputs of ``unit`` depend on, directly or through other algebraic
+        units, in evaluation order (a Gauss-Seidel sweep refreshes only these before ``unit``)."""
+        algebraic = {a.name for a in self.algebraic}
+        needed: set[str] = set()
+        todo = [src for _, src, _ in self._sources[unit.name] if src in algebraic]
+        while todo:
+            name = todo.pop()
+            if name not in needed:
+                needed.add(name)
+                todo.extend(src for _, src, _ in self._sources[name] if src in algebraic)
+        return [a for a in self.algebraic if a.name in needed]
+
     def _loops_through(self, unit: Unit) -> bool:
         """Does an output of the stateful ``unit`` depend directly on one of its connected inputs?"""
         if not unit.feedthrough:
@@ -220,8 +243,9 @@ class Master:
             u[dst] = self._y[src][sl]
         return u
 
-    def _refresh_algebraic(self) -> None:
-        for unit in self.algebraic:
+    def _refresh_algebraic(self, units: list[Unit] | None = None) -> None:
+        """Evaluate the algebraic ``units`` (default: all) in order from the current outputs."""
+        for unit in self.algebraic if units is None else units:
             unit.set_inputs(self._gather(unit))
             self._y[unit.name][:] = unit.outputs()
 
@@ -290,7 +314,7 @@ class Master:
         for j, unit in enumerate(self.stateful):
             us = self._uslice[unit.name]
             if gauss_seidel and not (j == 0 and first_known):
-                self._refresh_algebraic()
+                self._refresh_algebraic(self._upstream[unit.name])
                 Ustar[us] = self._gather(unit)
             if k:
                 unit.set_input_polynomial(self._poly(t, h, inv, Ustar[us], [p[2][us] for p in past]))
@@ -462,6 +486,10 @@ class Master:
             elif mon.policy == "cut" and f"driver_cut:{mon.unit}" not in self.events:
                 self.events[f"driver_cut:{mon.unit}"] = t
                 self._u[mon.unit][unit.inputs[mon.cut_input].slice] = 0.0
+                for u in self.stateful:  # a discontinuity: no integrator continues across it
+                    forget = getattr(getattr(u, "solver", None), "forget_history", None)
+                    if forget is not None:
+                        forget()
                 # a discontinuity: restart the extrapolation from the new consistent values
                 self._Y[:] = self._hist[-1][1]
                 self._hist = [(t, self._hist[-1][1], self.network().copy())]
@@ -502,10 +530,20 @@ class Master:
     def _outputs_vector(self) -> np.ndarray:
         return np.concatenate([self._Y] + [self._y[u.name] for u in self.algebraic])
 
+    def _keeps_history(self) -> bool:
+        """Do the model-exchange units continue CVODE across macro steps?  Where it pays: explicit
+        coupling with extrapolation (inputs that join from step to step) on a fixed step (an
+        iterated or adaptive step rolls back and restarts anyway)."""
+        s = self.settings
+        explicit = self._coupling == "explicit" and not s.adaptive
+        return s.cvode_history and s.extrapolation > 0 and explicit
+
     def start(self) -> None:
         """Initialise every unit at the start time and make outputs and inputs consistent."""
         s = self.settings
         for unit in self.units.values():
+            if hasattr(unit, "cvode_history"):  # model-exchange units (cosim.units.fast_cvode)
+                unit.cvode_history = self._keeps_history()
             unit.initialize(s.start_time)
             if not unit.feedthrough or unit.stateful:  # constants and state outputs
                 unit.set_inputs(self._u[unit.name])
@@ -536,7 +574,9 @@ class Master:
         status, message = "ok", ""
         try:
             self._check(s.start_time)
-            if s.adaptive:
+            if self.algorithm == "monolithic":
+                status = monolithic.run(self, n_steps, records_t, records)
+            elif s.adaptive:
                 status = self._run_adaptive(n_steps, records_t, records)
             else:
                 status = self._run_fixed(n_steps, records_t, records)
@@ -550,7 +590,8 @@ class Master:
                 f"steps (largest residual {self._n.max_residual:.3g} > {s.coupling_tolerance:g})"
             )
         wall = _time.perf_counter() - wall0
-        return self._result(records_t, records, status, message, wall)
+        result = self._result(records_t, records, status, message, wall)
+        return error_estimate.verdict(result)
 
     def record(self) -> np.ndarray:
         """The current outputs of every unit, concatenated in unit order (one recorded row)."""
@@ -559,10 +600,30 @@ class Master:
     def _run_fixed(self, n_steps: int, records_t: list[float], records: list[np.ndarray]) -> str:
         s = self.settings
         h = s.step
+        # the sampled step of 2h rolls every unit back: none with a unit that cannot roll back
+        rollback = all(getattr(u, "can_rollback", True) for u in self.stateful)
+        sampler = error_estimate.SampledDoubling(
+            n_steps, s.extrapolation + 1, s.error_samples if rollback else 0
+        )
+        self.coupling_estimate = sampler
+        pending: np.ndarray | None = None  # outputs of the sampled step of 2h, compared after two of h
+        # nothing to couple: the per-step fast path (cosim.master.cheap), flushed before the general one
+        fast = cheap.FastSteps(self, records_t, records, n_steps) if cheap.applies(self) else None
+        sampled = set(range(0, n_steps - 1, sampler.every)) if fast and sampler.every else set()
         for k in range(n_steps):
             t = s.start_time + k * h
             t_next = s.start_time + (k + 1) * h
+            if fast is not None:
+                if pending is None and k not in sampled:
+                    fast.step(k, t)
+                    continue
+                fast.flush()
+            if sampler.due(k):
+                pending = error_estimate.double_step(self, t, h)
             self._accept(t_next, h, self._advance(t, h))
+            if pending is not None and sampler.due(k - 1):
+                sampler.add(error_estimate.difference(self, pending))
+                pending = None
             if self.monitors and self._watch(t_next):
                 records_t.append(t_next)
                 records.append(self.record())
@@ -570,6 +631,8 @@ class Master:
             if (k + 1) % s.record_every == 0 or k + 1 == n_steps:
                 records_t.append(t_next)
                 records.append(self.record())
+        if fast is not None:
+            fast.flush()
         return "ok"
 
     # ------------------------------------------------------------------ adaptive macro step
@@ -676,8 +739,11 @@ class Master:
             "largest_step": n.largest,
             "tolerance_not_met": n.below_tolerance_failures,
         }
+        stats.update(self.extra_stats)
+        stats.update(error_estimate.run_stats(self))  # fixed-step co-simulation: the coupling error
         result = Result(np.array(records_t), outputs, units, status, message, wall, stats)
         result.events = dict(self.events)
+        result.algorithm = self.algorithm
         return result
 
     def close(self) -> None:

@@ -8,7 +8,18 @@ from typing import Any
 from cosim.core.algorithms import ERROR_ESTIMATES
 from cosim.errors import CosimError
 
-ALGORITHMS = ("jacobi", "gauss-seidel", "jacobi-iterated", "gauss-seidel-iterated", "newton")
+ALGORITHMS = (
+    "auto",
+    "monolithic",
+    "jacobi",
+    "gauss-seidel",
+    "jacobi-iterated",
+    "gauss-seidel-iterated",
+    "newton",
+)
+"""``auto``: ``monolithic`` when no unit needs co-simulation, else ``gauss-seidel``
+(:func:`cosim.master.monolithic.resolve`); ``monolithic``: one CVODE system, no macro step;
+the others: co-simulation algorithms (docs/numerics.md)."""
 LIMIT_POLICIES = ("flag", "stop", "cut")
 TOLERANCE_CONTROLS = ("local", "global")
 
@@ -57,13 +68,20 @@ class MasterSettings:
     error_estimate: str = "doubling"  # adaptive: "doubling" or "predictor"
     tolerance_control: str = "local"  # adaptive: "local" (per step) or "global" (whole run, passes)
     max_passes: int = 6  # global tolerance control: runs at decreasing tolerances at most
+    cvode_history: bool = True  # with extrapolation >= 1: CVODE continues across macro steps
+    accuracy: float = 1e-2  # fixed step: estimated coupling error accepted (cosim.master.error_estimate)
+    error_samples: int = 32  # fixed step: sampled step pairs of the coupling error estimate (0: none)
 
     @property
     def sweep(self) -> str:
+        if self.algorithm in ("auto", "monolithic"):
+            return self.algorithm
         return "jacobi" if self.algorithm in ("jacobi", "jacobi-iterated", "newton") else "gauss-seidel"
 
     @property
     def coupling(self) -> str:
+        if self.algorithm in ("auto", "monolithic"):
+            return self.algorithm
         if self.algorithm == "newton":
             return "newton"
         return "fixed-point" if self.algorithm.endswith("-iterated") else "explicit"
@@ -85,10 +103,7 @@ class MasterSettings:
             raise CosimError(
                 f"unknown tolerance_control '{self.tolerance_control}' (expected {', '.join(TOLERANCE_CONTROLS)})"
             )
-        if self.tolerance_control == "global" and not self.adaptive:
-            raise CosimError(
-                "tolerance_control = 'global' needs adaptive = true (it controls the adaptive step)"
-            )
+        self._check_adaptive()
         if self.max_passes < 2:
             raise CosimError(f"max_passes must be at least 2, got {self.max_passes}")
         if self.max_iterations < 1:
@@ -99,6 +114,17 @@ class MasterSettings:
             raise CosimError(
                 f"step_max must be 0 (the step) or in [2 step_min = {2 * self.min_step():g} s, "
                 f"step = {self.step:g} s], got {self.step_max:g} s"
+            )
+
+    def _check_adaptive(self) -> None:
+        if self.algorithm == "monolithic" and self.adaptive:
+            raise CosimError(
+                "adaptive = true needs a co-simulation algorithm: the monolithic algorithm has no macro step "
+                "(its integrator chooses its own steps)"
+            )
+        if self.tolerance_control == "global" and not self.adaptive:
+            raise CosimError(
+                "tolerance_control = 'global' needs adaptive = true (it controls the adaptive step)"
             )
 
     def describe(self) -> dict[str, Any]:
@@ -133,6 +159,9 @@ SCENE_KEYS = (
     "error_estimate",
     "tolerance_control",
     "max_passes",
+    "cvode_history",
+    "accuracy",
+    "error_samples",
 )
 """``[master]`` keys of a scene that map one to one onto :class:`MasterSettings` fields."""
 

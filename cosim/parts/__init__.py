@@ -12,7 +12,7 @@ from __future__ import annotations
 from collections.abc import Iterator, Mapping
 
 from cosim.core.schema import Field
-from cosim.parts import coil, finger, magnetics, permanent_magnet, plate
+from cosim.parts import coil, finger, fmu, magnetics, permanent_magnet, plate
 from cosim.parts.base import PartType
 
 REGISTRY: dict[str, PartType] = {
@@ -23,6 +23,7 @@ REGISTRY: dict[str, PartType] = {
         permanent_magnet.PART,
         plate.PART,
         magnetics.PART,
+        fmu.PART,
     )
 }
 """Every part type by its scene ``type`` name (the order of error messages and of the report)."""

@@ -2,12 +2,16 @@
 
 Scene table: ``drive`` (``"voltage"``: a fixed ``voltage`` [V]; ``"current"``: a current-
 controlled driver with set-point ``current`` [A], ceiling ``voltage_max`` [V] and bandwidth
-``driver_bandwidth`` [rad/s], by default the ``driver`` parameter set's value), where it sits
+``driver_bandwidth`` [rad/s], by default the ``driver`` parameter set's value; ``"connected"``:
+the ``voltage`` input comes from a connection, e.g. a controller ``fmu`` part, and the thermal
+state is kept, there being no voltage bound), where it sits
 (``mount`` on a finger, or a fixed ``position`` [m] and ``axis``), ``thermal`` (``true``,
 ``false`` or ``"auto"``: the winding-temperature state may be omitted when a bound shows the
 resistance cannot drift by more than ``drift_tolerance``; docs/physics.md, "Thermal-state
-omission"), and ``limit_policy`` (``flag``, ``stop``, ``cut``) for a negative temperature
-margin.
+omission"), ``limit_policy`` (``flag``, ``stop``, ``cut``) for a negative temperature
+margin, and ``core_law`` (``"paper"``, default: the paper's remanence law; ``"soft_iron"``: the
+induced magnetisation of a soft core of the coil's shape; docs/physics.md, "Magnet and
+electromagnet moments").
 
 Report key ``coil = "NAME"``: ``coil_current``, ``coil_temperature``, ``peak_coil_temperature``
 and ``min_temperature_margin``.
@@ -21,6 +25,7 @@ import numpy as np
 from cosim_models import T_REF
 from cosim_models import coil as coil_model
 from cosim_models.block import Block
+from cosim_models.magnetics import CORE_LAWS, SOFT_IRON
 
 from cosim.core.schema import Field
 from cosim.errors import InputError
@@ -40,7 +45,7 @@ if TYPE_CHECKING:
 
 F = Field
 
-DRIVES = ("voltage", "current")
+DRIVES = ("voltage", "current", "connected")
 SCENE = {
     **COMMON,
     "drive": F("str", choices=DRIVES, required=False, default="voltage"),
@@ -62,8 +67,15 @@ SCENE = {
     "thermal": F("any", required=False, default=True, doc='true, false or "auto"'),
     "drift_tolerance": F("float", check="positive", required=False, default=1e-3),
     "limit_policy": F("str", choices=LIMIT_POLICIES, required=False, default="flag"),
+    "core_law": F(
+        "str",
+        choices=CORE_LAWS,
+        required=False,
+        default="paper",
+        doc='"paper": the paper\'s core remanence law; "soft_iron": induced, demagnetisation-limited core',
+    ),
 }
-PARAMETERS = parameter_schema((*coil_model.PARAMS, *coil_model.GEOMETRY))
+PARAMETERS = parameter_schema((*coil_model.PARAMS, *coil_model.GEOMETRY, *SOFT_IRON))
 DRIVER_PARAMETERS = parameter_schema(coil_model.DRIVER_PARAMS[:1])
 """The current driver's parameter file (``models/parameters/current_driver.toml``): its default
 closed-loop bandwidth; the ceiling ``voltage_max`` is a scene value."""
@@ -73,12 +85,26 @@ DRIVER_FMU_VALUES = {"driver_bandwidth": 1000.0, "voltage_max": 12.0}
 that a scene's bandwidth or ceiling (set at instantiation) never rebuilds the FMU."""
 
 
+def _check_connected(source: str, key: str, part: dict[str, Any]) -> None:
+    """``drive = "connected"``: no drive values, and no ``cut`` (the master cuts a fixed input)."""
+    for k in ("voltage", "current", "driver_bandwidth", "voltage_max"):
+        if part[k] is not None:
+            raise InputError(
+                source, f"{key}.{k}", 'not with drive = "connected": a connection sets the voltage'
+            )
+    if part["limit_policy"] == "cut":
+        raise InputError(source, f"{key}.limit_policy", 'expected flag or stop with drive = "connected"')
+
+
 def check(
     source: str, name: str, part: dict[str, Any], parts: dict[str, dict[str, Any]], load: LoadParameters
 ) -> None:
     """The keys a coil's ``drive`` requires and excludes (docs/scenes.md); a current-driven coil
     without ``driver_bandwidth`` takes its ``driver`` parameter set's."""
     key = f"parts.{name}"
+    if part["drive"] == "connected":  # the voltage input comes from a connection (e.g. an fmu part)
+        _check_connected(source, key, part)
+        return
     if part["drive"] == "voltage":
         if part["voltage"] is None:
             raise InputError(source, f"{key}.voltage", "missing required key (a quantity in [V])")
@@ -107,19 +133,24 @@ def check(
         part["driver_bandwidth"] = driver.values["driver_bandwidth"]
 
 
-def fmu_block(pset: ParameterSet, thermal: bool = True, drive: str = "voltage") -> Block:
+def fmu_block(
+    pset: ParameterSet, thermal: bool = True, drive: str = "voltage", core_law: str = "paper"
+) -> Block:
     """The coil block an FMU is built from (the parameter file's values)."""
     if drive == "current":
-        return coil_model.driven_block({**pset.file_values, **DRIVER_FMU_VALUES}, thermal=thermal)
-    return coil_model.block(pset.file_values, thermal=thermal)
+        return coil_model.driven_block(
+            {**pset.file_values, **DRIVER_FMU_VALUES}, thermal=thermal, core_law=core_law
+        )
+    return coil_model.block(pset.file_values, thermal=thermal, core_law=core_law)
 
 
 def scene_block(pset: ParameterSet, part: dict[str, Any], thermal: bool) -> Block:
     """The coil block with the scene's values (parameter set with overrides, driver settings)."""
+    law = part.get("core_law", "paper")
     if part["drive"] == "current":
         driver = {k: float(part[k]) for k in ("driver_bandwidth", "voltage_max")}
-        return coil_model.driven_block({**pset.values, **driver}, thermal=thermal)
-    return coil_model.block(pset.values, thermal=thermal)
+        return coil_model.driven_block({**pset.values, **driver}, thermal=thermal, core_law=law)
+    return coil_model.block(pset.values, thermal=thermal, core_law=law)
 
 
 def _relative_drift(values: dict[str, float], rise: float) -> float:
@@ -183,6 +214,15 @@ def keep_thermal_state(ctx: BuildContext, name: str, part: dict[str, Any]) -> bo
     if request not in (True, False, "auto"):
         raise InputError(ctx.src, key, f'expected true, false or "auto", got {request!r}')
     values = ctx.psets[name].values
+    if part["drive"] == "connected":  # no bound on a connected voltage: the state stays
+        if request is False:
+            raise InputError(
+                ctx.src, key, 'cannot omit the thermal state with drive = "connected" (no voltage bound)'
+            )
+        ctx.bounds[f"{name}.thermal_state"] = {
+            "decision": "kept: the voltage comes from a connection (no bound)"
+        }
+        return True
     if part["drive"] == "current":
         rise, drift = current_drive_bound(values, part["current"], part["voltage_max"], ctx.stop_time)
     else:
@@ -230,9 +270,10 @@ def build(ctx: BuildContext, name: str, part: dict[str, Any]) -> None:
         ctx.initial[name] = {"position": list(part["position"]), "axis": axis.tolist()}
     thermal = keep_thermal_state(ctx, name, part)
     block = scene_block(ctx.psets[name], part, thermal)
-    ctx.fmu_unit(name, block, fmu_block(ctx.psets[name], thermal, part["drive"]))
+    ctx.fmu_unit(name, block, fmu_block(ctx.psets[name], thermal, part["drive"], part["core_law"]))
     port = "current_setpoint" if part["drive"] == "current" else "voltage"  # the cut zeroes it
-    ctx.fixed[(name, port)] = np.array([part[port.removesuffix("_setpoint")]])
+    if part["drive"] != "connected":
+        ctx.fixed[(name, port)] = np.array([part[port.removesuffix("_setpoint")]])
     ctx.monitors.append(LimitMonitor(name, "temperature_margin", part["limit_policy"], port))
 
 

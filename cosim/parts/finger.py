@@ -21,7 +21,7 @@ import xarray as xr
 from cosim_models import STANDARD_GRAVITY
 from cosim_models import finger as finger_model
 from cosim_models.block import Block
-from cosim_models.magnetics import electromagnet_moment
+from cosim_models.magnetics import coil_moment
 
 from cosim.core.schema import Field
 from cosim.errors import CosimError, InputError
@@ -202,6 +202,11 @@ def pair_equilibrium(assembly: Any, k_lat: float) -> tuple[float, np.ndarray, np
         for u in assembly.units
         if isinstance(u, CasadiUnit) and sc.parts.get(u.name, {}).get("type") == "magnetics"
     )
+    others = sorted({n.rsplit("_", 1)[0] for n in mag.inputs} - set(coils.values()))
+    if others:  # the static problem has the two fingers' coils only
+        raise CosimError(
+            f"the magnetic block has elements besides the two fingers' coils: {', '.join(others)}"
+        )
     qs, residuals, tips = [], [], []
     syms: dict[str, Any] = {}
     for f in fingers:
@@ -227,16 +232,7 @@ def pair_equilibrium(assembly: Any, k_lat: float) -> tuple[float, np.ndarray, np
         elif what == "velocity":
             inputs.append(ca.MX.zeros(3))
         elif what == "moment":
-            inputs.append(
-                electromagnet_moment(
-                    i_ss,
-                    cv["turns"],
-                    cv["area"],
-                    cv["core_remanence"],
-                    cv["core_volume"],
-                    cv["core_current_scale"],
-                )
-            )
+            inputs.append(coil_moment(i_ss, cv, sc.parts[elem].get("core_law", "paper")))
         elif what == "current":
             inputs.append(i_ss)
         else:  # pragma: no cover - port list is fixed by magnetic_block

@@ -4,7 +4,8 @@ Scene table: ``elements`` (the coil and permanent_magnet parts that interact), `
 (``"dipole"``: point dipoles; ``"ucore"``: the paper's U-core magnetic-circuit law, with
 ``gap_area`` [m²] and residual air gap ``min_gap`` [m]; ``"finite"``: exact finite-size magnets
 with magpylib) and the contact law between the elements (``contact_stiffness`` [N/m],
-``contact_damping`` [N·s/m]).  Fixed coils give their pose to the block directly.
+``contact_damping`` [N·s/m]; ``contact``: ``"sphere"``, centre distance and contact radii, or
+``"shape"``, the elements' real cylinders, docs/physics.md, "Objects, table and contact").  Fixed coils give their pose to the block directly.
 
 Report key ``contact_pair = [A, B]``: ``gap`` (centre distance minus contact distance),
 ``contact_time`` and ``final_gap``; the outcome states the contact time.
@@ -16,6 +17,7 @@ from typing import Any
 
 import numpy as np
 import xarray as xr
+from cosim_models.shapes import Cylinder
 
 from cosim.core.events import contact_time
 from cosim.core.schema import Field
@@ -27,6 +29,7 @@ from cosim.units.protocol import Unit
 F = Field
 
 LAWS = ("dipole", "ucore", "finite")
+CONTACTS = magnetic_block.CONTACTS
 ELEMENT_TYPES = ("coil", "permanent_magnet")
 SCENE = {
     "type": F("str"),
@@ -36,11 +39,23 @@ SCENE = {
     "elements": F("list"),
     "contact_stiffness": F("quantity", "N/m", "positive"),
     "contact_damping": F("quantity", "N.s/m", "nonnegative"),
+    "contact": F(
+        "str",
+        choices=CONTACTS,
+        required=False,
+        default="sphere",
+        doc='"sphere": centre distance and contact radii; "shape": the real cylinders (signed distance, torque)',
+    ),
 }
 
 
 def check(source: str, name: str, part: dict[str, Any], parts: dict[str, dict[str, Any]], load: Any) -> None:
-    """Every element is a coil or permanent_magnet part of the scene."""
+    """Every element is a coil or permanent_magnet part of the scene, each listed once."""
+    twice = sorted({e for e in part["elements"] if part["elements"].count(e) > 1})
+    if twice:
+        raise InputError(
+            source, f"parts.{name}.elements", f"'{twice[0]}' is listed twice (each element once)"
+        )
     for e in part["elements"]:
         if e not in parts or parts[e]["type"] not in ELEMENT_TYPES:
             raise InputError(
@@ -48,25 +63,43 @@ def check(source: str, name: str, part: dict[str, Any], parts: dict[str, dict[st
             )
 
 
+def cylinder(values: dict[str, float], kind: str) -> Cylinder:
+    """The solid cylinder of an element for the shape contact: a coil's ``diameter`` × ``length``
+    (winding and core), a magnet's ``diameter`` × ``height``."""
+    length = values["length"] if kind == "coil" else values["height"]
+    return Cylinder(0.5 * values["diameter"], 0.5 * length)
+
+
 def _unit(ctx: BuildContext, name: str, part: dict[str, Any]) -> Unit:
+    shape = part["contact"] == "shape"
     elements = [
         magnetic_block.Element(
             e,
             ctx.psets[e].values["contact_radius"],
             ctx.psets[e].values["turns"] if ctx.scene.parts[e]["type"] == "coil" else 0.0,
+            cylinder(ctx.psets[e].values, ctx.scene.parts[e]["type"]) if shape else None,
         )
         for e in part["elements"]
     ]
     if part["law"] == "finite":  # exact finite-size magnets (magpylib), evaluated at macro steps
         from cosim.units import finite
 
-        geometry = finite.geometry_from_parameter_sets(ctx.psets, part["elements"])
+        laws = {e: ctx.scene.parts[e].get("core_law", "paper") for e in part["elements"]}
+        try:
+            geometry = finite.geometry_from_parameter_sets(ctx.psets, part["elements"], core_laws=laws)
+        except ValueError as exc:
+            raise CosimError(str(exc)) from None
         return finite.finite_unit(
-            name, elements, part["contact_stiffness"], part["contact_damping"], geometry
+            name,
+            elements,
+            part["contact_stiffness"],
+            part["contact_damping"],
+            geometry,
+            contact=part["contact"],
         )
     law = magnetic_block.Law(part["law"], part["gap_area"], part["min_gap"])
     return magnetic_block.magnetics_unit(
-        name, elements, part["contact_stiffness"], part["contact_damping"], law
+        name, elements, part["contact_stiffness"], part["contact_damping"], law, part["contact"]
     )
 
 

@@ -27,9 +27,9 @@ import xarray as xr
 from cosim_models import STANDARD_GRAVITY
 from cosim_models import plate as plate_model
 from cosim_models.magnetics import (
+    coil_moment,
     cylinder_volume,
     dipole_force,
-    electromagnet_moment,
     permanent_magnet_moment,
     ucore_force,
 )
@@ -118,9 +118,7 @@ def _pull_laws(assembly: Any) -> tuple[dict[str, Any], float, dict[str, float]]:
     mv = assembly.parameter_sets[magnet].values
     weight = assembly.parameter_sets[plate].values["mass"] * abs(float(sc.scene["gravity"][2]))
     i = abs(coil_part.steady_current(sc.parts[coil], cv))
-    m_coil = electromagnet_moment(
-        i, cv["turns"], cv["area"], cv["core_remanence"], cv["core_volume"], cv["core_current_scale"]
-    )
+    m_coil = coil_moment(i, cv, sc.parts[coil].get("core_law", "paper"))
     m_mag = permanent_magnet_moment(mv["remanence"], cylinder_volume(mv["diameter"], mv["height"]))
     d_c = cv["contact_radius"] + mv["contact_radius"]
     area, min_gap = sc.parts[mag]["gap_area"], sc.parts[mag]["min_gap"]

@@ -23,9 +23,11 @@ iterations, where exactness does not matter).
 from __future__ import annotations
 
 import hashlib
+import logging
 import os
 import subprocess
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Any
 
 import casadi as ca
@@ -33,11 +35,13 @@ import numpy as np
 
 from cosim.assembly import build
 from cosim.assembly.build import CASADI_VERSION
-from cosim.errors import BuildError, CosimError
+from cosim.core import files
+from cosim.errors import BuildError, CacheError, CosimError
 from cosim.units import CasadiUnit, ConstantUnit, Unit
 
 CODE_FORMAT = 1
 """Version of the generated-code layout; part of the cache key."""
+log = logging.getLogger(__name__)
 
 
 @dataclass
@@ -232,26 +236,44 @@ def finalize(model: FlatModel) -> None:
     model.P0 = np.concatenate(res.p_vals) if res.p_vals else np.zeros(0)
 
 
-def compile_model(name: str, function: ca.Function, exact: bool = False) -> ca.Function:
-    """``function`` compiled to C (gcc -O1), cached by content hash.
+COMPILE_LOCK_WAIT_SECONDS = 900.0
+"""How long a compile waits for another process compiling the same model [s]."""
 
-    Derivatives: ``exact`` compiles CasADi's forward directional derivative with it (exact
-    Jacobians, one directional derivative per column); otherwise central finite differences of
-    the compiled code (half the cost, accurate to about 1e-9, enough for a Newton iteration)."""
-    cg = ca.CodeGenerator(f"{name}.c", {"with_header": False})
-    cg.add(function)
-    if exact:
-        cg.add(function.forward(1))
-    code = cg.dump()
-    digest = hashlib.sha256(f"{CODE_FORMAT}\n{CASADI_VERSION}\n{code}".encode()).hexdigest()[:12]
-    folder = build.fmu_dir() / "schedule"
-    folder.mkdir(parents=True, exist_ok=True)
-    lib = folder / f"{name}-{digest}.so"
-    if not lib.exists():
+
+def _record(lib: Path) -> Path:
+    return lib.with_name(lib.name + ".sha256")
+
+
+def _library_problem(lib: Path) -> str:
+    """Why the cached library ``lib`` cannot be loaded ("" if it can): absent, no record, or a
+    SHA-256 other than the one recorded when it was compiled (truncated, bit-flipped, replaced)."""
+    if not lib.is_file():
+        return "not built"
+    try:
+        recorded = _record(lib).read_text().strip()
+    except OSError:
+        return f"no record {_record(lib).name}"
+    actual = files.sha256_file(lib)
+    return "" if recorded == actual else f"SHA-256 {actual[:12]} differs from the recorded {recorded[:12]}"
+
+
+def _compile_library(name: str, code: str, lib: Path, problem: str) -> None:
+    """gcc ``code`` into ``lib`` and record its SHA-256: per-process source and output names, the
+    library renamed into place (two processes compiling at once both succeed)."""
+    try:
         cc = build.compiler()
-        src = folder / f"{name}-{digest}.c"
+    except BuildError as exc:
+        if lib.exists():
+            raise CacheError(
+                f"{lib}: the cached model fails its check ({problem}) and cannot be rebuilt: {exc}"
+            ) from None
+        raise
+    if lib.exists():
+        log.warning("recompiling %s: %s", lib.name, problem)
+    src = files.temporary_name(lib, ".c")
+    tmp = files.temporary_name(lib, ".so")
+    try:
         src.write_text(code)
-        tmp = lib.with_suffix(f".so.tmp{os.getpid()}")
         proc = subprocess.run(
             [cc, "-O1", "-shared", "-fPIC", "-o", str(tmp), str(src), "-lm"],
             capture_output=True,
@@ -260,8 +282,40 @@ def compile_model(name: str, function: ca.Function, exact: bool = False) -> ca.F
         if proc.returncode != 0:
             last = (proc.stderr.strip().splitlines() or ["unknown error"])[-1]
             raise BuildError(f"compiling the optimal-control model '{name}' failed: {last}")
-        tmp.replace(lib)
-        src.unlink()
+        digest = files.sha256_file(tmp)
+        os.replace(tmp, lib)
+        files.atomic_write_text(_record(lib), digest + "\n", "model record")
+    except OSError as exc:
+        raise files.io_error(lib, "compiled optimal-control model", exc) from None
+    finally:
+        src.unlink(missing_ok=True)
+        tmp.unlink(missing_ok=True)
+
+
+def compile_model(name: str, function: ca.Function, exact: bool = False) -> ca.Function:
+    """``function`` compiled to C (gcc -O1), cached by content hash.
+
+    Derivatives: ``exact`` compiles CasADi's forward directional derivative with it (exact
+    Jacobians, one directional derivative per column); otherwise central finite differences of
+    the compiled code (half the cost, accurate to about 1e-9, enough for a Newton iteration).
+    The cached library is loaded only when its SHA-256 matches the one recorded at compile time
+    (else it is compiled again)."""
+    cg = ca.CodeGenerator(f"{name}.c", {"with_header": False})
+    cg.add(function)
+    if exact:
+        cg.add(function.forward(1))
+    code = cg.dump()
+    digest = hashlib.sha256(f"{CODE_FORMAT}\n{CASADI_VERSION}\n{code}".encode()).hexdigest()[:12]
+    folder = build.fmu_dir() / "schedule"
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise files.io_error(folder, "optimal-control model cache", exc) from None
+    lib = folder / f"{name}-{digest}.so"
+    if _library_problem(lib):
+        with files.lock(lib, "optimal-control model cache entry", wait=COMPILE_LOCK_WAIT_SECONDS):
+            if problem := _library_problem(lib):  # another process may have built it meanwhile
+                _compile_library(name, code, lib, problem)
     opts: dict[str, Any] = (
         {} if exact else {"enable_fd": True, "fd_method": "central", "fd_options": {"h": 1e-6}}
     )

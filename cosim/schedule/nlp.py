@@ -192,7 +192,10 @@ def _ipopt_options(s: dict[str, Any], verbose: bool) -> dict[str, Any]:
         "acceptable_iter": 5,
         "print_level": 5 if verbose else 0,
         "limited_memory_max_history": 30,
-        "mu_strategy": "adaptive",
+        # monotone (Fiacco-McCormick) barrier: with the adaptive strategy IPOPT cut mu so fast that the
+        # KKT system of the limited-memory Hessian became singular near the optimum of the bundled soft
+        # landing (Error_In_Step_Computation after 33 iterations); monotone converges there (51 iterations)
+        "mu_strategy": "monotone",
         "sb": "yes",
     }
     ipopt.update(IPOPT_OPTIONS)

@@ -35,7 +35,8 @@ from cosim.errors import CosimError
 from cosim.master import Connection
 from cosim.units import Unit, UnitStats, ports_from
 
-REPLAY_ALGORITHMS = ("jacobi", "gauss-seidel")
+REPLAY_ALGORITHMS = ("jacobi", "gauss-seidel", "auto")
+"""``auto`` is accepted: a schedule unit needs co-simulation, so ``auto`` runs Gauss-Seidel."""
 
 
 class ScheduleUnit(Unit):
@@ -119,7 +120,7 @@ def attach_schedule(assembly: Any, schedule_dataset: xr.Dataset, coil_part: str)
     s = assembly.settings
     if s.algorithm not in REPLAY_ALGORITHMS or s.adaptive:
         raise CosimError(
-            "schedule replay needs a fixed-step master with algorithm jacobi or gauss-seidel "
+            "schedule replay needs a fixed-step master with algorithm jacobi, gauss-seidel or auto "
             f"(got {s.algorithm}, adaptive {s.adaptive})"
         )
     part = assembly.scene.parts.get(coil_part, {})
@@ -417,11 +418,45 @@ def load(schedule: Any) -> xr.Dataset:
             ds = results.read(path)
         except (OSError, ValueError) as exc:
             raise CosimError(f"{path}: not a readable schedule dataset ({exc})") from None
-    _grid(ds)
+    times, volts = _grid(ds)
     for key in ("coil", "settings", "problem"):
         if key not in ds.attrs:
             raise CosimError(f"not a schedule dataset: attribute '{key}' missing (run cosim schedule)")
+    _check_values(times, volts)
     return ds
+
+
+def _check_values(times: np.ndarray, volts: np.ndarray) -> None:
+    """Finite, increasing node times and finite voltages within the magnitude limit of a voltage."""
+    from cosim.core import limits, quantities
+
+    if len(times) != len(volts) + 1 or not np.all(np.isfinite(times)) or np.any(np.diff(times) <= 0):
+        raise CosimError("schedule: node_time must be finite and increasing, one more node than intervals")
+    if not np.all(np.isfinite(volts)):
+        raise CosimError("schedule: interval_voltage must be finite")
+    worst = float(np.max(np.abs(volts))) if len(volts) else 0.0
+    try:
+        limits.check_magnitude("schedule", "interval_voltage", worst, quantities.parse("V").dims, "V")
+    except CosimError as exc:
+        raise CosimError(str(exc)) from None
+
+
+def check_scene(schedule_ds: xr.Dataset, name: str, text: str) -> None:
+    """A schedule replays only on the scene it was made for: the same scene name and file text
+    (``--set`` overrides may differ: a replay under changed parameters is a robustness check)."""
+    made_for = str(schedule_ds.attrs.get("scene_name", ""))
+    if not made_for:
+        raise CosimError("the schedule records no scene (made by an older cosim): run cosim schedule again")
+    if made_for != name:
+        raise CosimError(
+            f"the schedule was made for scene '{made_for}', not '{name}': replay it on "
+            f"'cosim run {made_for} --schedule ...' or make one for '{name}'"
+        )
+    recorded = str(schedule_ds.attrs.get("scene_text", ""))
+    if recorded and text and recorded != text:
+        raise CosimError(
+            f"the scene file of '{name}' has changed since the schedule was made: run cosim schedule again"
+        )
 
 
 def describe(run: xr.Dataset, schedule_ds: xr.Dataset, assembly: Any, unit: str) -> xr.Dataset:

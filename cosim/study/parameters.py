@@ -19,7 +19,7 @@ import numpy as np
 
 from cosim.config import params
 from cosim.config import scene as scene_mod
-from cosim.core import quantities
+from cosim.core import limits, quantities
 from cosim.core.schema import Field
 from cosim.errors import InputError
 from cosim.parts import SCENE_SCHEMAS
@@ -152,6 +152,10 @@ def _num_range(source: str, where: str, spacing: str, start: float, stop: float,
     """``num`` levels from ``start`` to ``stop`` (both included), linear or geometric (``log``)."""
     if num == 0:
         raise InputError(source, f"{where}.num", "empty range (num = 0)")
+    if num > limits.MAX_LEVELS:
+        raise InputError(
+            source, f"{where}.num", f"expected at most {limits.MAX_LEVELS} levels, got {num:.3g}"
+        )
     if spacing == "log":
         if not (start > 0 and stop > 0):
             raise InputError(source, where, "log spacing needs start > 0 and stop > 0")
@@ -165,7 +169,12 @@ def _step_range(source: str, where: str, spacing: str, start: float, stop: float
         raise InputError(source, f"{where}.spacing", "log spacing takes num, not step")
     if not step:
         raise InputError(source, f"{where}.step", "expected a non-zero step")
-    count = math.floor((stop - start) / step + 1e-9) + 1
+    ratio = (stop - start) / step
+    if not math.isfinite(ratio) or ratio + 1 > limits.MAX_LEVELS:
+        raise InputError(
+            source, f"{where}.step", f"expected at most {limits.MAX_LEVELS} levels, got {ratio + 1:.3g}"
+        )
+    count = math.floor(ratio + 1e-9) + 1
     if count < 1:
         raise InputError(source, where, f"empty range (start = {start:g}, stop = {stop:g}, step = {step:g})")
     return [float(start + k * step) for k in range(count)]

@@ -19,6 +19,7 @@ or in the journal.  When every case is done the journal is removed.
 
 from __future__ import annotations
 
+import ctypes
 import json
 import logging
 import math
@@ -29,6 +30,7 @@ import sys
 import threading
 import time
 import tomllib
+import traceback
 from collections import deque
 from collections.abc import Callable, Iterable
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
@@ -43,6 +45,7 @@ import xarray as xr
 from cosim import api
 from cosim.assembly import builder
 from cosim.config import scene as scene_mod
+from cosim.core import files
 from cosim.core.quantities import UnitError, to_si
 from cosim.errors import CosimError, InputError
 from cosim.study import store
@@ -123,12 +126,17 @@ def run_case(spec: CaseSpec) -> dict[str, Any]:
         raw = scene_mod.apply_overrides(tomllib.loads(spec.scene_text), spec.overrides, spec.scene_source)
         sc = scene_mod.from_dict(raw, spec.scene_source, spec.scene_text)
         ds = api.run(sc, algorithm=spec.algorithm, step=spec.step, stop_time=spec.stop_time)
-    except CosimError as exc:
+    except CosimError as exc:  # the case's input: a failed case
         return _failed(spec.index, " ".join(str(exc).split()), time.perf_counter() - t0)
-    except Exception as exc:  # noqa: BLE001 - a case's failure must not stop the study
-        return _failed(
-            spec.index, f"{type(exc).__name__}: {' '.join(str(exc).split())}", time.perf_counter() - t0
+    except Exception as exc:  # noqa: BLE001 - a bug: status "error", its traceback kept in the store
+        rec = _failed(
+            spec.index,
+            f"internal error: {type(exc).__name__}: {' '.join(str(exc).split())}\n"
+            + "".join(traceback.format_exception(type(exc), exc, exc.__traceback__)),
+            time.perf_counter() - t0,
         )
+        rec["status"] = "error"
+        return rec
     times = np.asarray(spec.times)
     return {
         "index": spec.index,
@@ -232,9 +240,27 @@ def prebuild(st: Study, todo: Iterable[int]) -> None:
 # ---------------------------------------------------------------------------------------------- executors
 
 
+PR_SET_PDEATHSIG = 1
+"""Linux prctl option: the signal the kernel sends this process when its parent dies."""
+
+
+def _die_with_parent(parent: int) -> None:
+    """Ask the kernel (Linux) to SIGKILL this process the moment its parent dies, whatever it is
+    doing (a polling thread waits for the GIL, which a long C call may hold for seconds)."""
+    if sys.platform.startswith("linux"):
+        try:
+            libc = ctypes.CDLL(None, use_errno=True)
+            libc.prctl(PR_SET_PDEATHSIG, int(signal.SIGKILL), 0, 0, 0)
+        except (OSError, AttributeError):
+            pass  # the polling thread below still works
+    if os.getppid() != parent:  # the parent died before the request took effect
+        os._exit(1)
+
+
 def _worker_init(parent: int) -> None:
     """Pool workers: Ctrl-C is the parent's business; exit when the parent is gone (SIGKILL)."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    _die_with_parent(parent)
 
     def watch() -> None:
         while os.getppid() == parent:
@@ -365,6 +391,7 @@ def study(
     workers: int | None = None,
     scheduler: Any = None,
     progress: bool | None = None,
+    allow_large: bool = False,
 ) -> xr.Dataset:
     """Run (or resume) the study in ``path``; write ``out`` (default ``out/NAME.h5``); return its dataset.
 
@@ -372,11 +399,20 @@ def study(
     process).  ``scheduler``: ``None`` (process pool), ``"local"`` (a Dask LocalCluster of
     ``workers`` processes on 127.0.0.1), a Dask scheduler address or a ``distributed.Client``.
     ``progress``: a progress bar on stderr (default: only on a terminal).
+    One study at a time per ``out``: the store's lock is held throughout (a second writer gets a
+    one-line :class:`~cosim.errors.LockError`).
     """
+    st = load_study(path, allow_large=allow_large)  # allow_large: past cosim.core.limits.MAX_CASES
+    out = Path(out) if out is not None else Path("out") / f"{files.safe_name(st.name)}.h5"
+    out = files.check_output(out, "study dataset")
+    with files.lock(out, "study store"):
+        return _study(st, out, workers, scheduler, progress)
+
+
+def _study(st: Study, out: Path, workers: int | None, scheduler: Any, progress: bool | None) -> xr.Dataset:
+    """:func:`study` once the store is locked."""
     from tqdm import tqdm
 
-    st = load_study(path)
-    out = Path(out) if out is not None else Path("out") / f"{st.name}.h5"
     meta = _preflight(st)
     journal = store.Journal(out, st.fingerprint)
     records = store.records_from_file(out, st) if out.exists() else {}
@@ -423,7 +459,8 @@ def study(
         )
         for i in todo
     ]
-    counts = {s: sum(r["status"] == s for r in records.values()) for s in ("ok", "failed", "stopped")}
+    statuses = ("ok", "failed", "stopped", "inaccurate", "error")
+    counts = {s: sum(r["status"] == s for r in records.values()) for s in statuses}
     bar = tqdm(
         total=len(st.cases),
         initial=resumed,

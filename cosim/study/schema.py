@@ -16,13 +16,14 @@ from __future__ import annotations
 import hashlib
 import itertools
 import json
+import math
 import re
-import tomllib
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 from cosim.config import scene as scene_mod
+from cosim.core import limits
 from cosim.core.schema import Field, validate
 from cosim.errors import InputError
 from cosim.master import ALGORITHMS
@@ -154,13 +155,8 @@ class Study:
 
 def _read_toml(path: Path, source: str) -> tuple[str, dict[str, Any]]:
     """The text of the study file and its top-level tables, validated against :data:`TOP`."""
-    if not path.exists():
-        raise InputError(source, "<file>", "study file not found")
-    text = path.read_text()
-    try:
-        data = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise InputError(source, "<file>", f"invalid TOML ({exc})") from None
+    text = limits.read_text(path, "study file")
+    data = limits.parse_toml(text, source)
     return text, validate(source, "", data, TOP)
 
 
@@ -174,11 +170,11 @@ def _base_scene(source: str, path: Path, scene_ref: str) -> tuple[Path, str, dic
         scene_path = scene_mod.resolve(candidate if candidate.suffix == ".toml" else scene_ref)
     except InputError as exc:
         raise InputError(source, "study.scene", f"{exc.expected} ({exc.source})") from None
-    scene_text = scene_path.read_text()
     try:
-        raw_scene = tomllib.loads(scene_text)
+        scene_text = limits.read_text(scene_path, "scene file")
+        raw_scene = limits.parse_toml(scene_text, str(scene_path))
         check_overrides(scene_path, {})
-    except (tomllib.TOMLDecodeError, InputError) as exc:
+    except InputError as exc:
         raise InputError(source, "study.scene", f"the base scene is not valid: {exc}") from None
     return scene_path, scene_text, raw_scene
 
@@ -288,10 +284,13 @@ def _check_swept(source: str, plist: list[Parameter], master: dict[str, Any]) ->
             raise InputError(source, f"master.{name}", f"'{skey}' is also swept as a parameter")
 
 
-def _case_levels(source: str, st: dict[str, Any], plist: list[Parameter]) -> list[tuple[int, ...]]:
+def _case_levels(
+    source: str, st: dict[str, Any], plist: list[Parameter], allow_large: bool = False
+) -> list[tuple[int, ...]]:
     """Per case, the index of each parameter's level: the grid's product, or case k (cases, LHS)."""
     design = st["design"]
     if design == "grid":
+        limits.check_cases(math.prod(len(p.overrides) for p in plist), source, allow_large)
         return list(itertools.product(*(range(len(p.overrides)) for p in plist)))
     if design == "cases":
         lengths = {p.name: len(p.overrides) for p in plist}
@@ -301,7 +300,9 @@ def _case_levels(source: str, st: dict[str, Any], plist: list[Parameter]) -> lis
                 "parameters",
                 f"a cases design needs one value per case for each parameter, got {lengths}",
             )
+        limits.check_cases(len(plist[0].overrides), source, allow_large)
         return [tuple(k for _ in plist) for k in range(len(plist[0].overrides))]
+    limits.check_cases(int(st["samples"]), source, allow_large)
     return [tuple(k for _ in plist) for k in range(int(st["samples"]))]
 
 
@@ -339,8 +340,9 @@ def _success(source: str, table: Any, metrics: list[str]) -> dict[str, dict[str,
     return success
 
 
-def load(path: str | Path) -> Study:
-    """Load and validate a study file; expand it into cases."""
+def load(path: str | Path, allow_large: bool = False) -> Study:
+    """Load and validate a study file; expand it into cases (at most
+    :data:`cosim.core.limits.MAX_CASES` unless ``allow_large``)."""
     path = Path(path)
     source = str(path)
     text, top = _read_toml(path, source)
@@ -350,9 +352,13 @@ def load(path: str | Path) -> Study:
     design = st["design"]
     _check_design(source, st)
     tables, raws = _parameter_tables(source, top["parameters"], design)
+    if design == "grid":  # the count before any level is converted or checked
+        limits.check_cases(math.prod(len(r) for r in raws.values()), source, allow_large)
+    elif design == "latin_hypercube":
+        limits.check_cases(int(st["samples"]), source, allow_large)
     plist = _parameters(source, st, tables, raws, scene_path, raw_scene, fixed)
     _check_swept(source, plist, master)
-    levels = _case_levels(source, st, plist)
+    levels = _case_levels(source, st, plist, allow_large)
     cases = [{p.key: p.overrides[lvl] for p, lvl in zip(plist, lv, strict=True)} | fixed for lv in levels]
     metrics, series, interval = _results(source, top["results"])
     success = _success(source, top["success"], metrics)

@@ -12,7 +12,6 @@ from __future__ import annotations
 
 import json
 import math
-import os
 from pathlib import Path
 from typing import Any
 
@@ -20,37 +19,25 @@ import numpy as np
 import xarray as xr
 
 from cosim.assembly import results
+from cosim.core import files
 from cosim.errors import CosimError
 from cosim.study.schema import Study
 
 STATUS_LONG_NAME = (
-    "case status: ok, failed (see message), stopped (limit policy 'stop'), pending (not run yet)"
+    "case status: ok, failed (see message), stopped (limit policy 'stop'), inaccurate (coupling error "
+    "estimate above master.accuracy, see message), error (an internal error: "
+    "the message holds its traceback), pending (not run yet)"
 )
 
 # ---------------------------------------------------------------------------------------------- journal
 
 
 def write_atomic(ds: xr.Dataset, path: Path) -> Path:
-    """Write ``ds`` to ``path`` so that ``path`` is always the old or the new file, never a torn one:
-    a temporary file in the same directory, flushed to disk (fsync), renamed over ``path``."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
-    try:
-        ds.to_netcdf(tmp, engine="h5netcdf", invalid_netcdf=False)
-        fd = os.open(tmp, os.O_RDONLY)
-        try:
-            os.fsync(fd)
-        finally:
-            os.close(fd)
-        tmp.replace(path)
-    finally:
-        tmp.unlink(missing_ok=True)
-    fd = os.open(path.parent, os.O_RDONLY)
-    try:
-        os.fsync(fd)  # the rename itself
-    finally:
-        os.close(fd)
-    return path
+    """Write ``ds`` to ``path`` so that ``path`` is always the old or the new file, never a torn one
+    (:func:`cosim.assembly.results.write`: serialised in memory, a per-process temporary file in the
+    same directory, fsynced, renamed over ``path``).  No lock of its own: the study holds the lock
+    of its store (:func:`cosim.study.runner.study`)."""
+    return results.write(ds, path, lock=False)
 
 
 class Journal:
@@ -88,9 +75,7 @@ class Journal:
         self.dir.mkdir(parents=True, exist_ok=True)
         stamp = self.dir / "fingerprint"
         if not stamp.exists():
-            tmp = self.dir / f".fingerprint.{os.getpid()}.tmp"
-            tmp.write_text(self.fingerprint + "\n")
-            tmp.replace(stamp)
+            files.atomic_write_text(stamp, self.fingerprint + "\n", "study journal fingerprint")
         data: dict[str, Any] = {
             "status": ((), rec["status"]),
             "message": ((), rec["message"]),
@@ -306,7 +291,9 @@ def dataset(
     if st.timeseries:
         _add_time_coords(st, coords, meta)
     ds = xr.Dataset(data, coords=coords)
-    counts = {s: int(np.sum(status == s)) for s in ("ok", "failed", "stopped", "pending")}
+    counts = {
+        s: int(np.sum(status == s)) for s in ("ok", "failed", "stopped", "inaccurate", "error", "pending")
+    }
     ds.attrs.update(attrs)
     ds.attrs.update({f"n_{s}": c for s, c in counts.items()})
     ds.attrs["n_cases"] = n
@@ -354,6 +341,8 @@ def summary(ds: xr.Dataset, limit: int = 20) -> str:
     lines = [
         f"study {a['study_name']}: {a['n_cases']} cases: {a['n_ok']} ok, {a['n_failed']} failed, "
         f"{a['n_stopped']} stopped, {a['n_pending']} pending"
+        + (f", {a['n_inaccurate']} inaccurate" if a.get("n_inaccurate") else "")
+        + (f", {a['n_error']} internal errors" if a.get("n_error") else "")
     ]
     n, wall = int(a["session_cases"]), float(a["session_wall_time"])
     rate = f" ({60 * n / wall:.3g} cases/min)" if n and wall > 0 else ""
@@ -364,9 +353,9 @@ def summary(ds: xr.Dataset, limit: int = 20) -> str:
     )
     status = ds["status"].values.reshape(-1)
     message = ds["message"].values.reshape(-1)
-    bad = [i for i in range(len(status)) if status[i] in ("failed", "stopped")]
-    for i in bad[:limit]:
-        lines.append(f"  {status[i]}: case {i} ({case_label(ds, i)}): {message[i]}")
+    bad = [i for i in range(len(status)) if status[i] in ("failed", "stopped", "inaccurate", "error")]
+    for i in bad[:limit]:  # an internal error's message goes on with its traceback: its first line
+        lines.append(f"  {status[i]}: case {i} ({case_label(ds, i)}): {str(message[i]).splitlines()[0]}")
     if len(bad) > limit:
         lines.append(f"  ... and {len(bad) - limit} more (see the 'status' and 'message' variables)")
     return "\n".join(lines)

@@ -49,10 +49,11 @@ from cosim_models import finite as fin
 from cosim_models import vec as v
 from cosim_models.contact import contact_force
 from cosim_models.magnetics import K_DIPOLE
+from cosim_models.shapes import shape_contact
 
 from cosim.errors import CosimError
 from cosim.units.finite_map import PairMap, build_map, clearance_coordinates, explored_box
-from cosim.units.magnetics import Element, build_function
+from cosim.units.magnetics import CONTACTS, Element, build_function
 from cosim.units.native import CasadiUnit
 from cosim.units.protocol import Port, Unit, UnitStats, ports_from
 
@@ -63,20 +64,20 @@ Spec = list[tuple[str, int, str]]
 
 
 def geometry_from_parameter_sets(
-    psets: dict[str, Any], names: list[str], loops: int = 20
+    psets: dict[str, Any], names: list[str], loops: int = 20, core_laws: dict[str, str] | None = None
 ) -> dict[str, fin.Geometry]:
     """Finite geometry of elements from their parameter sets (:class:`cosim.config.params.ParameterSet`).
 
     ``coil`` sets give :func:`cosim_models.finite.coil_geometry` (turns,
     area, length, diameter, core_volume, core_remanence,
-    core_current_scale), ``permanent_magnet`` sets
-    :func:`cosim_models.finite.magnet_geometry` (diameter, height).
+    core_current_scale; ``core_laws[name]`` picks the coil's core law, default ``"paper"``),
+    ``permanent_magnet`` sets :func:`cosim_models.finite.magnet_geometry` (diameter, height).
     """
     out: dict[str, fin.Geometry] = {}
     for name in names:
         pset = psets[name]
         if pset.kind == "coil":
-            out[name] = fin.coil_geometry(pset.values, loops)
+            out[name] = fin.coil_geometry(pset.values, loops, (core_laws or {}).get(name, "paper"))
         elif pset.kind == "permanent_magnet":
             out[name] = fin.magnet_geometry(pset.values)
         else:
@@ -166,9 +167,11 @@ def map_function(
     contact_damping: float,
     geometry: dict[str, fin.Geometry],
     maps: dict[tuple[str, str], PairMap],
+    contact: str = "sphere",
 ) -> tuple[ca.Function, Spec, Spec]:
     """The CasADi function of the map-mode unit (same inputs and outputs as the dipole function)."""
     _check_geometry(elements, geometry)
+    shapes = shape_functions(elements, contact)
     in_spec, out_spec = _specs(elements, contact_stiffness, contact_damping)
     sym = {name: ca.MX.sym(name, size) for name, size, _ in in_spec}
     fmag: dict[str, Any] = {e.name: ca.MX.zeros(3) for e in elements}
@@ -210,10 +213,31 @@ def map_function(
         fmag[s] -= f_t
         torque[t] += tau_t
         torque[s] += -tau_t - ca.cross(r, f_t)
-        _contact(a, b, sym, fcon, pair_out, contact_stiffness, contact_damping)
+        shape = shapes.get((a.name, b.name))
+        _contact(a, b, sym, fcon, pair_out, contact_stiffness, contact_damping, shape, torque)
     outs = _outputs(elements, out_spec, fmag, fcon, torque, pair_out)
     u = ca.vertcat(*[sym[name] for name, _, _ in in_spec])
     return ca.Function("finite_magnetics", [u], [ca.vertcat(*outs)]), in_spec, out_spec
+
+
+def shape_functions(elements: list[Element], contact: str) -> dict[tuple[str, str], ca.Function]:
+    """Per pair, the shape contact ``(r, dv, axis_a, axis_b) -> (force on b, torque on a, torque on
+    b, sd)`` of :mod:`cosim_models.shapes` (``contact = "shape"``; empty for ``"sphere"``)."""
+    if contact not in CONTACTS:
+        raise CosimError(f"unknown contact model '{contact}' (expected {', '.join(CONTACTS)})")
+    if contact == "sphere":
+        return {}
+    out = {}
+    for a, b in _pairs(elements):
+        if a.shape is None or b.shape is None:
+            raise CosimError("the shape contact needs every element's cylinder (Element.shape)")
+        r, dv, ua, ub = (ca.SX.sym(n, 3) for n in ("r", "dv", "ua", "ub"))
+        k, c = ca.SX.sym("k"), ca.SX.sym("c")
+        force, ta, tb, sd = shape_contact(r, dv, ua, ub, a.shape, b.shape, k, c)
+        out[(a.name, b.name)] = ca.Function(
+            f"shape_{a.name}_{b.name}", [r, dv, ua, ub, k, c], [force, ta, tb, sd]
+        )
+    return out
 
 
 def _contact(
@@ -224,10 +248,25 @@ def _contact(
     pair_out: dict[str, Any],
     stiffness: float,
     damping: float,
+    shape: ca.Function | None = None,
+    torque: dict[str, Any] | None = None,
 ) -> None:
-    """The dipole unit's contact law and pair outputs, on SX or numpy values ``x``."""
+    """The dipole unit's contact law and pair outputs, on MX or numpy values ``x``; with a
+    ``shape`` function (:func:`shape_functions`) the shape contact, whose torques go to ``torque``."""
     r = x[f"{b.name}_position"] - x[f"{a.name}_position"]
     dv = x[f"{b.name}_velocity"] - x[f"{a.name}_velocity"]
+    if shape is not None and torque is not None:
+        res = shape(r, dv, x[f"{a.name}_axis"], x[f"{b.name}_axis"], stiffness, damping)
+        if not isinstance(r, ca.MX):
+            res = [np.asarray(z, dtype=float).ravel() for z in res]
+        fc, ta, tb, sd = res
+        fcon[b.name] = fcon[b.name] + fc
+        fcon[a.name] = fcon[a.name] - fc
+        torque[a.name] = torque[a.name] + ta
+        torque[b.name] = torque[b.name] + tb
+        pair_out[f"distance_{a.name}_{b.name}"] = v.sqrt(v.dot(r, r))
+        pair_out[f"gap_{a.name}_{b.name}"] = sd if isinstance(r, ca.MX) else sd[0]
+        return
     dist = a.contact_radius + b.contact_radius
     fc = contact_force(r, dv, dist, stiffness, damping)
     fcon[b.name] = fcon[b.name] + fc
@@ -275,9 +314,11 @@ class FiniteDirectUnit(Unit):
         contact_damping: float,
         geometry: dict[str, fin.Geometry],
         mesh: fin.Mesh,
+        contact: str = "sphere",
     ) -> None:
         super().__init__(name)
         _check_geometry(elements, geometry)
+        self.shapes = shape_functions(elements, contact)
         self.elements = elements
         self.geometry = geometry
         self.mesh = mesh
@@ -352,7 +393,8 @@ class FiniteDirectUnit(Unit):
             fmag[s] -= f_t
             torque[t] += tau_t
             torque[s] += -tau_t - np.cross(r, f_t)
-            _contact(a, b, x, fcon, pair_out, self.contact_stiffness, self.contact_damping)
+            shape = self.shapes.get((a.name, b.name))
+            _contact(a, b, x, fcon, pair_out, self.contact_stiffness, self.contact_damping, shape, torque)
         self.diagnostics["evaluations"] += 1
         outs = _outputs(self.elements, self.out_spec, fmag, fcon, torque, pair_out)
         return np.concatenate([np.atleast_1d(np.asarray(o, dtype=float)).ravel() for o in outs])
@@ -397,15 +439,21 @@ def finite_unit(
     geometry: dict[str, fin.Geometry],
     mesh: fin.Mesh | None = None,
     maps: dict[tuple[str, str], PairMap] | None = None,
+    contact: str = "sphere",
 ) -> Unit:
     """The finite-size magnetics unit: map mode when ``maps`` are given, else direct mode.
 
     ``maps`` are keyed by ``(source, target)`` element names as :func:`roles` orders them.
+    ``contact``: ``"sphere"`` or ``"shape"`` (the elements' cylinders, :mod:`cosim_models.shapes`).
     """
     if maps is not None:
-        f, in_spec, out_spec = map_function(elements, contact_stiffness, contact_damping, geometry, maps)
+        f, in_spec, out_spec = map_function(
+            elements, contact_stiffness, contact_damping, geometry, maps, contact
+        )
         return FiniteMapUnit(name, f, ports_from(in_spec), ports_from(out_spec), maps)
-    return FiniteDirectUnit(name, elements, contact_stiffness, contact_damping, geometry, mesh or fin.Mesh())
+    return FiniteDirectUnit(
+        name, elements, contact_stiffness, contact_damping, geometry, mesh or fin.Mesh(), contact
+    )
 
 
 def pair_poses(

@@ -1,82 +1,76 @@
 """Co-simulation FMUs (FMI 2.0 and 3.0) as units of the master, stepped with ``doStep``.
 
 A co-simulation FMU brings its own solver: the master sets its inputs, calls
-``doStep(t, h)`` and reads its outputs.  Rollback uses the FMU's own state
-snapshots (``fmi2GetFMUstate`` / ``fmi3GetFMUState``); an FMU without
-``canGetAndSetFMUstate`` can run only with the explicit fixed-step
-algorithms, and the master says so when another algorithm needs rollback.
+``doStep(t, h)`` and reads its outputs.  Ports of every numeric type are real ports with the
+conversions of :mod:`cosim.units.fmi_vars`.  Rollback uses the FMU's own state snapshots
+(``fmi2GetFMUstate`` / ``fmi3GetFMUState``); an FMU without ``canGetAndSetFMUstate`` can run
+only with the explicit fixed-step algorithms, and the master refuses the others when it is set
+up (:attr:`~cosim.units.fmu_base.FmuUnitBase.can_rollback`).  An FMU that cannot handle a
+variable communication step (FMI 2.0 ``canHandleVariableCommunicationStepSize = false``) is
+refused by the adaptive step the same way (:attr:`variable_step`).
 
-Inputs: FMI co-simulation FMUs see piecewise-constant inputs (this adapter
-does not use ``canInterpolateInputs``), so an extrapolated input polynomial
-is given as its mean over the step (the constant with the same integral);
-with extrapolation the coupling error of such a unit is therefore of second
-order at best (docs/numerics.md).  The step-map sensitivity needed by the
-Newton coupling is computed by finite differences of repeated steps with
-rollback (:meth:`cosim.units.protocol.Unit.step_sensitivity`).
+``doStep`` outcomes: ``discard`` (the FMU could not complete the step) is a
+:class:`~cosim.errors.SimulationError`, which the adaptive step answers by rejecting the step
+and retrying a smaller one, and a fixed-step run reports as failed; a requested termination is
+a failure too.  The FMU is instantiated without early return (FMI 3.0
+``earlyReturnAllowed = false``); should it still return early at ``lastSuccessfulTime < t + h``
+without asking to terminate, the remaining interval is stepped again until ``t + h``.
+
+Inputs: FMI co-simulation FMUs see piecewise-constant inputs (this adapter does not use
+``canInterpolateInputs``), so an extrapolated input polynomial is given as its mean over the
+step (the constant with the same integral); with extrapolation the coupling error of such a
+unit is therefore of second order at best (docs/numerics.md).  The step-map sensitivity needed
+by the Newton coupling is computed by finite differences of repeated steps with rollback
+(:meth:`cosim.units.protocol.Unit.step_sensitivity`).
+
+The per-step path (``set_inputs``, ``step``, ``outputs``) calls the FMU's C functions directly
+with preallocated buffers (benchmarks/bench_cheap_units.py measures it against FMPy's own loop).
 """
 
 from __future__ import annotations
 
-import shutil
-import tempfile
-import weakref
+import ctypes
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
 import numpy as np
-from fmpy import extract, read_model_description
 from fmpy.fmi2 import FMU2Slave
 from fmpy.fmi3 import FMU3Slave
 
-from cosim.errors import CosimError, SimulationError
-from cosim.units.protocol import Unit, UnitStats, direct_feedthrough, group_ports
+from cosim.errors import SimulationError
+from cosim.units.fmu_base import FmuUnitBase
+from cosim.units.protocol import UnitStats
+
+MAX_EARLY_RETURNS = 1000
+"""Repeated doStep calls after early returns within one macro step before the step fails."""
+_STATUS = ("ok", "warning", "discard", "error", "fatal", "pending")
 
 
-class FmuCoSimulationUnit(Unit):
-    """An FMI 2.0 or 3.0 co-simulation FMU (FMPy ``FMU2Slave`` / ``FMU3Slave``)."""
+class FmuCoSimulationUnit(FmuUnitBase):
+    """An FMI 2.0 or 3.0 co-simulation FMU (module docstring)."""
 
-    def __init__(self, name: str, fmu_path: Path | str, parameters: dict[str, float] | None = None) -> None:
-        super().__init__(name)
-        self.fmu_path = Path(fmu_path)
-        self.md = read_model_description(str(fmu_path))
-        if self.md.coSimulation is None:
-            raise CosimError(f"unit '{name}': {self.fmu_path.name} is not a co-simulation FMU")
-        self.fmi_version = str(self.md.fmiVersion)
-        if self.fmi_version not in ("2.0", "3.0"):
-            raise CosimError(f"unit '{name}': FMI {self.fmi_version} is not supported (2.0 or 3.0)")
-        self._tmp = tempfile.mkdtemp(prefix=f"cosim-cs-{name}-")
-        self.unzipdir = extract(str(fmu_path), unzipdir=self._tmp)
-        weakref.finalize(self, shutil.rmtree, self._tmp, True)
-        self.vr = {v.name: v.valueReference for v in self.md.modelVariables}
-        real = ("Real", "Float64")
-        units = {v.name: (v.unit or "1") for v in self.md.modelVariables}
-        ins = [(v.name, units[v.name]) for v in self.md.modelVariables if v.causality == "input"]
-        outs = [(v.name, units[v.name]) for v in self.md.modelVariables if v.causality == "output"]
-        for v in self.md.modelVariables:
-            if v.causality in ("input", "output") and v.type not in real:
-                raise CosimError(
-                    f"unit '{name}': variable '{v.name}' is {v.type}; only real ports are supported"
-                )
-        self.inputs = group_ports(ins)
-        self.outputs_ = group_ports(outs)
-        self.params = {
-            v.name: float(v.start)
-            for v in self.md.modelVariables
-            if v.causality == "parameter" and v.type in real and v.start is not None
-        }
-        for key, value in (parameters or {}).items():
-            if key not in self.params:
-                raise KeyError(f"unit '{name}' has no parameter '{key}'")
-            self.params[key] = float(value)
-        self.can_rollback = bool(self.md.coSimulation.canGetAndSetFMUstate)
-        self.feedthrough_inputs = direct_feedthrough(self.md, self.inputs)
-        self.feedthrough = bool(self.feedthrough_inputs)
-        self._in_vrs = [self.vr[n] for p in self.inputs.values() for n in p.names]
-        self._out_vrs = [self.vr[n] for p in self.outputs_.values() for n in p.names]
-        self._u = np.zeros(len(self._in_vrs))
-        self._held: list[Any] = []
-        self.fmu: FMU2Slave | FMU3Slave | None = None
-        self.t = 0.0
+    interface = "co-simulation"
+
+    def __init__(
+        self,
+        name: str,
+        fmu_path: Path | str,
+        parameters: dict[str, float] | None = None,
+        ignore: tuple[str, ...] = (),
+        rename: dict[str, str] | None = None,
+        units: dict[str, str] | None = None,
+    ) -> None:
+        super().__init__(name, fmu_path, parameters, ignore, rename, units)
+        self.variable_step = self.fmi_version == "3.0" or bool(
+            getattr(self.impl, "canHandleVariableCommunicationStepSize", True)
+        )
+        self._keep = int(not self.can_rollback)  # noSetFMUStatePriorToCurrentPoint
+        self._event = ctypes.c_bool()
+        self._terminate = ctypes.c_bool()
+        self._early = ctypes.c_bool()
+        self._last = ctypes.c_double()
+        self._refs = tuple(ctypes.byref(x) for x in (self._event, self._terminate, self._early, self._last))
 
     def initialize(self, t0: float) -> None:
         self.close()
@@ -85,119 +79,94 @@ class FmuCoSimulationUnit(Unit):
         fmu = cls(
             guid=self.md.guid,
             unzipDirectory=self.unzipdir,
-            modelIdentifier=self.md.coSimulation.modelIdentifier,
+            modelIdentifier=self.impl.modelIdentifier,
             instanceName=self.name,
         )
         fmu.instantiate()
-        names = list(self.params)
-        values = [self.params[n] for n in names]
-        vrs = [self.vr[n] for n in names]
+        self.t = t0
+        self._bind(fmu)
         if isinstance(fmu, FMU2Slave):
             fmu.setupExperiment(startTime=t0)
-            if vrs:
-                fmu.setReal(vrs, values)
             fmu.enterInitializationMode()
         else:
-            if vrs:
-                fmu.setFloat64(vrs, values)
             fmu.enterInitializationMode(startTime=t0)
+        self._write_inputs()
         fmu.exitInitializationMode()
-        self.fmu = fmu
-        self.t = t0
-
-    def _write(self, u: np.ndarray) -> None:
-        assert self.fmu is not None
-        if not self._in_vrs:
-            return
-        if isinstance(self.fmu, FMU2Slave):
-            self.fmu.setReal(self._in_vrs, u.tolist())
-        else:
-            self.fmu.setFloat64(self._in_vrs, u.tolist())
+        self._comp = fmu.component
+        self._do_step = fmu.dll.fmi2DoStep if self.fmi_version == "2.0" else fmu.dll.fmi3DoStep
 
     def set_inputs(self, u: np.ndarray) -> None:
         self._u[:] = u
-        self._write(self._u)
+        if self._in_io is not None and self._in_io.n:
+            self._in_io.write(self._u, self.t)
 
     def step(self, t: float, h: float) -> None:
-        assert self.fmu is not None
-        try:
-            # the master may restore an earlier state (rollback) whenever the FMU can do that
-            keep = not self.can_rollback
-            if isinstance(self.fmu, FMU2Slave):
-                self.fmu.doStep(t, h, noSetFMUStatePriorToCurrentPoint=keep)
-            else:
-                _, terminate, early, last = self.fmu.doStep(t, h, noSetFMUStatePriorToCurrentPoint=keep)
-                if terminate or early:
-                    raise SimulationError(
-                        self.name,
-                        "<fmu>",
-                        t,
-                        f"doStep returned early at t = {last:.6g} s (terminate={terminate})",
-                    )
-        except SimulationError:
-            raise
-        except Exception as exc:  # FMPy raises FMICallException on an FMU error status
-            raise SimulationError(self.name, "<fmu>", t, f"FMU error in doStep: {exc}") from None
+        if self.fmi_version == "2.0":
+            st = self._do_step(self._comp, t, h, self._keep)
+            if st > 1:
+                self._failed(st, t)
+        else:
+            self._step3(t, h)
         self.t = t + h
         self.stats.steps += 1
 
-    def outputs(self) -> np.ndarray:
-        assert self.fmu is not None
-        if not self._out_vrs:
-            return np.zeros(0)
-        if isinstance(self.fmu, FMU2Slave):
-            return np.array(self.fmu.getReal(self._out_vrs), dtype=float)
-        return np.array(self.fmu.getFloat64(self._out_vrs), dtype=float)
+    def fast_calls(
+        self, rows: np.ndarray, sl: slice
+    ) -> tuple[Callable[[float, float], None], Callable[[int], None]] | None:
+        """``step(t, h)`` and ``read(i)`` (outputs into ``rows[i, sl]``) closures with everything
+        bound (FMI 2.0, Float64 outputs): the master's per-step fast path
+        (:mod:`cosim.master.cheap`); None otherwise."""
+        io = self._out_io
+        if self.fmi_version != "2.0" or io is None or io._real is None or io._view is None:
+            return None
+        do_step, comp, keep, stats = self._do_step, self._comp, self._keep, self.stats
+        g, view = io._real, io._view
+        get, vrs, n, buf = g.get, g.vrs, len(g.index), g.buf
+
+        def step(t: float, h: float) -> None:
+            st = do_step(comp, t, h, keep)
+            if st > 1:
+                self._failed(st, t)
+            self.t = t + h
+            stats.steps += 1
+
+        def read(i: int) -> None:
+            if get(comp, vrs, n, buf) > 1:
+                io.read(self.t)  # raises, naming the variables
+            rows[i, sl] = view
+
+        return step, read
+
+    def _step3(self, t: float, h: float) -> None:
+        t_end = t + h
+        for _ in range(MAX_EARLY_RETURNS):
+            st = self._do_step(self._comp, t, t_end - t, self._keep, *self._refs)
+            if st > 1:
+                self._failed(st, t)
+            if self._terminate.value:
+                raise SimulationError(
+                    self.name, "<fmu>", self._last.value, "the FMU requested termination in doStep"
+                )
+            if not self._early.value or self._last.value >= t_end:
+                return
+            if self._last.value <= t:
+                raise SimulationError(self.name, "<fmu>", t, "doStep returned early without progress")
+            t = self._last.value  # returned early: step the rest of the interval
+        raise SimulationError(self.name, "<fmu>", t, f"{MAX_EARLY_RETURNS} early returns in one macro step")
+
+    def _failed(self, status: int, t: float) -> None:
+        label = _STATUS[status] if 0 <= status < len(_STATUS) else str(status)
+        what = "discarded the step (a smaller step may succeed)" if status == 2 else f"status {label}"
+        raise SimulationError(self.name, "<fmu>", t, f"doStep {what}")
 
     def save_state(self) -> Any:
-        assert self.fmu is not None
-        if not self.can_rollback:
-            raise CosimError(
-                f"unit '{self.name}' cannot roll back ({self.fmu_path.name} does not declare "
-                "canGetAndSetFMUstate): use the explicit fixed-step jacobi or gauss-seidel algorithm"
-            )
-        handle = self.fmu.getFMUstate() if isinstance(self.fmu, FMU2Slave) else self.fmu.getFMUState()
-        state = (self.t, self._u.copy(), handle)
-        self._held.append(handle)
-        return state
+        return (self.t, self._u.copy(), self._snapshot())
 
     def restore_state(self, state: Any) -> None:
-        assert self.fmu is not None
         t, u, handle = state
-        if isinstance(self.fmu, FMU2Slave):
-            self.fmu.setFMUstate(handle)
-        else:
-            self.fmu.setFMUState(handle)
+        self._reset_to(handle)
         self.t = t
         self.set_inputs(u)
-
-    def discard_state(self, state: Any) -> None:
-        if self.fmu is None:
-            return
-        handle = state[2]
-        for k, held in enumerate(self._held):
-            if held is handle:
-                del self._held[k]
-                self._free(handle)
-                return
-
-    def _free(self, handle: Any) -> None:
-        assert self.fmu is not None
-        if isinstance(self.fmu, FMU2Slave):
-            self.fmu.freeFMUstate(handle)
-        else:
-            self.fmu.freeFMUState(handle)
-
-    def close(self) -> None:
-        if self.fmu is not None:
-            try:
-                for handle in self._held:
-                    self._free(handle)
-                self._held.clear()
-                self.fmu.terminate()
-                self.fmu.freeInstance()
-            finally:
-                self.fmu = None
 
 
 __all__ = ["FmuCoSimulationUnit"]

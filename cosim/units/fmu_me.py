@@ -9,33 +9,64 @@ a copy of the state vector (and the inputs) and rollback is exact.  A
 time-varying input polynomial is written into the FMU at every
 right-hand-side evaluation.  Linearisations ``A, B, C, D`` come from the
 FMU's directional derivatives (``fmi3GetDirectionalDerivative``).
+
+This is the fast path for the project's own CasADi FMUs: FMUs with event indicators, step
+events, no continuous states, FMI 2.0 or non-Float64 ports are refused at load (they would run
+and be wrong) and run as :class:`cosim.units.fmu_me_events.FmuEventUnit` instead.  The FMU is
+unpacked once into the content-addressed cache of :mod:`cosim.units.unpack`.
 """
 
 from __future__ import annotations
 
 import ctypes
-import shutil
-import tempfile
-import weakref
 from pathlib import Path
 from typing import Any
 
 import numpy as np
-from fmpy import extract, read_model_description
+from fmpy import read_model_description
 from fmpy.fmi3 import FMU3Model
 from fmpy.sundials import CVodeSolver
 from scipy.integrate import solve_ivp
 
 from cosim.core.algorithms import InputPolynomial, step_map_sensitivity
-from cosim.errors import SimulationError
-from cosim.units.fast_cvode import _NUM_LIN_RHS, _NUM_RHS, _NUM_STEPS, _FastCVode
+from cosim.errors import CosimError, SimulationError
+from cosim.units.fast_cvode import _FastCVode
 from cosim.units.protocol import Unit, UnitStats, direct_feedthrough, group_ports
+from cosim.units.unpack import unpacked
 
 INTEGRATORS = ("cvode", "radau")
 """Integrators for model-exchange FMUs (the README gives the measurement behind the default, CVODE)."""
 
 DEFAULT_RTOL = 1e-6
 """Relative tolerance [1] of a model-exchange FMU's integrator unless the scene's ``master.rtol`` says otherwise."""
+
+
+def _check_fast_path(md: Any, fmu: str) -> None:
+    """Refuse at load what the fast path does not handle (it would run and be wrong): events,
+    FMI 2.0, no continuous states, ports that are not Float64.  Such FMUs run as
+    :class:`cosim.units.fmu_me_events.FmuEventUnit` (the ``fmu`` part type chooses it)."""
+    why = ""
+    if str(md.fmiVersion) != "3.0":
+        why = f"FMI {md.fmiVersion} (the fast path is FMI 3.0)"
+    elif md.modelExchange is None:
+        why = "no model-exchange interface"
+    elif md.numberOfEventIndicators:
+        why = f"{md.numberOfEventIndicators} event indicators (state events)"
+    elif not md.derivatives:
+        why = "no continuous states"
+    elif getattr(md.modelExchange, "needsCompletedIntegratorStep", False):
+        why = "completedIntegratorStep (step events)"
+    else:
+        odd = [
+            v.name for v in md.modelVariables if v.causality in ("input", "output") and v.type != "Float64"
+        ]
+        if odd:
+            why = f"the non-Float64 port '{odd[0]}'"
+    if why:
+        raise CosimError(
+            f"FMU {fmu}: {why} is not supported by FmuModelExchangeUnit; use "
+            'cosim.units.fmu_me_events.FmuEventUnit (a scene\'s type = "fmu" part)'
+        )
 
 
 class FmuModelExchangeUnit(Unit):
@@ -57,9 +88,8 @@ class FmuModelExchangeUnit(Unit):
         super().__init__(name)
         self.fmu_path = Path(fmu_path)
         self.md = read_model_description(str(fmu_path))
-        self._tmp = tempfile.mkdtemp(prefix=f"cosim-{name}-")
-        self.unzipdir = extract(str(fmu_path), unzipdir=self._tmp)
-        weakref.finalize(self, shutil.rmtree, self._tmp, True)
+        _check_fast_path(self.md, self.fmu_path.name)
+        self.unzipdir = str(unpacked(self.fmu_path))
         self.vr = {v.name: v.valueReference for v in self.md.modelVariables}
         units = {v.name: (v.unit or "1") for v in self.md.modelVariables}
         ins = [(v.name, units[v.name]) for v in self.md.modelVariables if v.causality == "input"]
@@ -91,6 +121,7 @@ class FmuModelExchangeUnit(Unit):
         self.x0 = None if initial_states is None else np.asarray(initial_states, dtype=float)
         self.rtol = rtol
         self.max_steps = max_steps
+        self.cvode_history = False  # keep CVODE's history across macro steps (cosim.units.fast_cvode)
         self.t = 0.0
         self.fmu: FMU3Model | None = None
         self.solver: CVodeSolver | None = None
@@ -145,6 +176,7 @@ class FmuModelExchangeUnit(Unit):
             relativeTolerance=self.rtol,
             maxNumSteps=self.max_steps,
         )
+        self.solver.keep_history = self.cvode_history
 
     def _set_time(self, t: float) -> None:
         """CVODE's time callback: the FMU's time and, for a time-varying input, its value at ``t``."""
@@ -260,14 +292,10 @@ class FmuModelExchangeUnit(Unit):
             raise SimulationError(self.name, self.state_names[k], t, f"state is {self._x[k]} (diverged)")
 
     def _count(self) -> None:
-        assert self.solver is not None
-        mem, n, ref = self.solver.cvode_mem, self._counter, self._counter_ref
-        _NUM_RHS(mem, ref)
-        rhs = n.value
-        _NUM_LIN_RHS(mem, ref)  # difference-quotient Jacobian columns are right-hand sides too
-        self.stats.rhs_evaluations += rhs + n.value
-        _NUM_STEPS(mem, ref)
-        self.stats.integrator_steps += n.value
+        assert isinstance(self.solver, _FastCVode)
+        rhs, lin, steps = self.solver.counts()  # since the last step (the history may skip restarts)
+        self.stats.rhs_evaluations += rhs + lin  # difference-quotient Jacobian columns are rhs too
+        self.stats.integrator_steps += steps
         self.stats.steps += 1
 
     def outputs(self) -> np.ndarray:

@@ -20,6 +20,11 @@ Force laws (``law``):
   by the dipole law, present so that a scene can switch laws).  ``min_gap``
   [m] is the residual air gap at contact (the law diverges at ``l_g = 0``);
   no torque.  Pairs of two coils are not covered by this law.
+
+Contact models (``contact``): ``sphere`` (default) acts on the centre distance with the
+elements' contact radii; ``shape`` acts on the signed distance of the elements' real cylinders
+(:mod:`cosim_models.shapes`), along the contact normal at the contact point, so it adds a
+torque to ``e_torque``; ``gap_a_b`` is then the signed distance (0 at contact).
 """
 
 from __future__ import annotations
@@ -31,12 +36,14 @@ import casadi as ca
 from cosim_models import vec as v
 from cosim_models.contact import contact_force
 from cosim_models.magnetics import dipole_field, dipole_force, ucore_force
+from cosim_models.shapes import Cylinder, shape_contact
 
 from cosim.errors import CosimError
 from cosim.units.native import CasadiUnit
 from cosim.units.protocol import ports_from
 
 LAWS = ("dipole", "ucore")
+CONTACTS = ("sphere", "shape")
 
 
 @dataclass(frozen=True)
@@ -44,6 +51,7 @@ class Element:
     name: str
     contact_radius: float  # [m]
     turns: float = 0.0  # coils only (ucore law) [1]
+    shape: Cylinder | None = None  # the solid cylinder of the shape contact
 
     @property
     def is_coil(self) -> bool:
@@ -63,13 +71,43 @@ def pair_names(elements: list[Element]) -> list[tuple[Element, Element]]:
     return list(combinations(elements, 2))
 
 
+def _check(elements: list[Element], law: Law, contact: str) -> None:
+    if law.name not in LAWS:
+        raise CosimError(f"unknown magnetic law '{law.name}' (expected {', '.join(LAWS)})")
+    if contact not in CONTACTS:
+        raise CosimError(f"unknown contact model '{contact}' (expected {', '.join(CONTACTS)})")
+    if contact == "shape" and any(e.shape is None for e in elements):
+        raise CosimError("the shape contact needs every element's cylinder (Element.shape)")
+
+
+def _pair_contact(
+    a: Element,
+    b: Element,
+    r: ca.SX,
+    dv: ca.SX,
+    axes: tuple[ca.SX, ca.SX],
+    contact: str,
+    stiffness: float,
+    damping: float,
+) -> tuple[ca.SX, ca.SX, ca.SX, ca.SX]:
+    """Contact force on ``b``, torques on ``a`` and ``b``, and the pair's gap output."""
+    if contact == "shape" and a.shape is not None and b.shape is not None:
+        return shape_contact(r, dv, axes[0], axes[1], a.shape, b.shape, stiffness, damping)
+    dist = a.contact_radius + b.contact_radius
+    zero = ca.SX.zeros(3)
+    return contact_force(r, dv, dist, stiffness, damping), zero, zero, ca.norm_2(r) - dist
+
+
 def build_function(
-    elements: list[Element], contact_stiffness: float, contact_damping: float, law: Law | None = None
+    elements: list[Element],
+    contact_stiffness: float,
+    contact_damping: float,
+    law: Law | None = None,
+    contact: str = "sphere",
 ) -> tuple[ca.Function, list[tuple[str, int, str]], list[tuple[str, int, str]]]:
     """The CasADi function of the block and its input/output port specs."""
     law = law or Law()
-    if law.name not in LAWS:
-        raise CosimError(f"unknown magnetic law '{law.name}' (expected {', '.join(LAWS)})")
+    _check(elements, law, contact)
     in_spec: list[tuple[str, int, str]] = []
     syms: dict[str, tuple[ca.SX, ca.SX, ca.SX, ca.SX]] = {}
     current: dict[str, ca.SX] = {}
@@ -93,6 +131,7 @@ def build_function(
     fmag = {e.name: ca.SX.zeros(3) for e in elements}
     fcon = {e.name: ca.SX.zeros(3) for e in elements}
     field = {e.name: ca.SX.zeros(3) for e in elements}
+    tcon = {e.name: ca.SX.zeros(3) for e in elements}
     pair_out: list[ca.SX] = []
     for a, b in pair_names(elements):
         pa, pb = syms[a.name][0], syms[b.name][0]
@@ -113,14 +152,21 @@ def build_function(
             f_ab = pull * toward_a if coil is a else -pull * toward_a
         fmag[b.name] += f_ab
         fmag[a.name] -= f_ab
-        fc = contact_force(r, syms[b.name][2] - syms[a.name][2], dist, contact_stiffness, contact_damping)
+        dv = syms[b.name][2] - syms[a.name][2]
+        fc, ta, tb, sd = _pair_contact(
+            a, b, r, dv, (syms[a.name][1], syms[b.name][1]), contact, contact_stiffness, contact_damping
+        )
+        tcon[a.name] += ta
+        tcon[b.name] += tb
         fcon[b.name] += fc
         fcon[a.name] -= fc
-        pair_out += [rn, rn - dist]
+        pair_out += [rn, sd]
     outs: list[ca.SX] = []
     out_spec: list[tuple[str, int, str]] = []
     for e in elements:
         torque = v.cross(moment[e.name], field[e.name])
+        if contact == "shape":
+            torque = torque + tcon[e.name]
         outs += [fmag[e.name] + fcon[e.name], fmag[e.name], fcon[e.name], torque]
         out_spec += [
             (f"{e.name}_force", 3, "N"),
@@ -147,6 +193,7 @@ def magnetics_unit(
     contact_stiffness: float,
     contact_damping: float,
     law: Law | None = None,
+    contact: str = "sphere",
 ) -> CasadiUnit:
-    f, in_spec, out_spec = build_function(elements, contact_stiffness, contact_damping, law)
+    f, in_spec, out_spec = build_function(elements, contact_stiffness, contact_damping, law, contact)
     return CasadiUnit(name, f, ports_from(in_spec), ports_from(out_spec))

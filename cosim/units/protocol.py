@@ -16,7 +16,8 @@ SI unit) and implements :class:`Unit`::
     close()                   release resources
 
 Implementations: :class:`~cosim.units.fmu_me.FmuModelExchangeUnit` (model-exchange FMUs),
-:class:`~cosim.units.fmu_cs.CoSimulationUnit` (co-simulation FMUs),
+:class:`~cosim.units.fmu_cs.FmuCoSimulationUnit` (co-simulation FMUs),
+:class:`~cosim.units.fmu_me_events.FmuEventUnit` (any model-exchange FMU, with events),
 :class:`~cosim.units.native.CasadiUnit` and :class:`~cosim.units.native.ConstantUnit`, the
 magnetic blocks (:mod:`cosim.units.magnetics`, :mod:`cosim.units.finite`) and the schedule
 replay (:mod:`cosim.schedule.replay`).

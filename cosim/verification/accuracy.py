@@ -51,6 +51,7 @@ class Spec:
 
 
 DEFAULT_SPECS = (
+    Spec("monolithic", {"algorithm": "monolithic"}),  # the default ("auto") of the bundled scenes
     Spec("jacobi x0", {"algorithm": "jacobi", "extrapolation": 0}),
     Spec("gauss-seidel x0", {"algorithm": "gauss-seidel", "extrapolation": 0}),
     Spec("gauss-seidel x1", {"algorithm": "gauss-seidel", "extrapolation": 1}),

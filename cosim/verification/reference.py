@@ -24,19 +24,16 @@ connected input (no algebraic loop through an FMU), and limit monitors
 
 from __future__ import annotations
 
-import ctypes
 import time as _time
 from dataclasses import dataclass, field
 from typing import Any
 
 import casadi as ca
 import numpy as np
-from fmpy.sundials import CVodeSolver
-from fmpy.sundials import cvode as _cv
 
 from cosim.errors import CosimError, SimulationError
-from cosim.master import Connection, Master, MasterSettings
-from cosim.units import CasadiUnit, ConstantUnit, FmuModelExchangeUnit, Unit
+from cosim.master import Connection, Master, MasterSettings, monolithic
+from cosim.units import CasadiUnit, ConstantUnit, Unit
 
 
 @dataclass
@@ -56,29 +53,10 @@ def _network_master(
     units: list[Unit], connections: list[Connection], fixed: dict[tuple[str, str], np.ndarray], t0: float
 ) -> Master:
     master = Master(units, connections, MasterSettings(step=1.0, start_time=t0, stop_time=t0 + 1.0), fixed)
-    for unit in master.stateful:
-        if not isinstance(unit, FmuModelExchangeUnit):
-            raise CosimError(
-                f"the monolithic reference needs model-exchange units; '{unit.name}' is {type(unit).__name__}"
-            )
-        connected = {n for dst, _, _ in master.input_sources(unit.name) for n in _names(unit, dst)}
-        for o in unit.md.outputs:
-            deps = {d.name for d in o.dependencies} if o.dependencies is not None else connected
-            if deps & connected:
-                raise CosimError(
-                    f"the monolithic reference cannot solve the algebraic loop through "
-                    f"'{unit.name}.{o.variable.name}' (it depends on a connected input)"
-                )
+    reason = monolithic.obstacle(master)
+    if reason:
+        raise CosimError(f"the monolithic reference cannot run: {reason}")
     return master
-
-
-def _names(unit: Unit, sl: slice) -> list[str]:
-    flat = [n for p in unit.inputs.values() for n in p.names]
-    return flat[sl]
-
-
-def _offset(ptr: Any, k: int) -> Any:
-    return ctypes.cast(ctypes.addressof(ptr.contents) + 8 * k, ctypes.POINTER(ctypes.c_double))
 
 
 def monolithic_fmu(
@@ -89,149 +67,31 @@ def monolithic_fmu(
     rtol: float = 1e-10,
     max_steps: int = 1_000_000,
 ) -> Reference:
-    """Integrate the FMUs of ``units`` as one system with CVODE; outputs on ``grid`` [s]."""
+    """Integrate the FMUs of ``units`` as one system with CVODE; outputs on ``grid`` [s].
+
+    The system is the master's monolithic algorithm (:class:`cosim.master.monolithic.System`)
+    at ``rtol``, without limit monitors, on an arbitrary grid."""
     grid = np.asarray(grid, dtype=float)
     t0 = float(grid[0])
     master = _network_master(units, connections, fixed, t0)
     wall0 = _time.perf_counter()
     master.start()  # instantiate, initial outputs and consistent inputs
-    me, offsets = _model_exchange_units(master)
-    solver = _cvode_solver(master, me, offsets, t0, rtol, max_steps)
+    system = monolithic.System(master, t0, rtol, max_steps)
     records = [master.record()]
     try:
-        _step_on_grid(solver, master, me, grid, records)
-        stats = _cvode_stats(solver)
+        system.set_time(t0)
+        system.evaluate()
+        for k in range(1, len(grid)):
+            system.step(float(grid[k - 1]), float(grid[k]))
+            system.network()
+            records.append(master.record())
+        stats = system.stats()
     finally:
         wall = _time.perf_counter() - wall0
-        for u in me:
+        for u in system.me:
             u.close()
     outputs, unit_names = master.split_records(np.array(records))
-    return Reference(
-        grid.copy(),
-        outputs,
-        unit_names,
-        "fmu",
-        rtol,
-        wall,
-        {
-            "rhs_evaluations": stats["CVodeGetNumRhsEvals"] + stats["CVodeGetNumLinRhsEvals"],
-            "jacobian_rhs_evaluations": stats["CVodeGetNumLinRhsEvals"],
-            "integrator_steps": stats["CVodeGetNumSteps"],
-        },
-    )
-
-
-def _model_exchange_units(master: Master) -> tuple[list[FmuModelExchangeUnit], list[int]]:
-    """The started model-exchange units of ``master`` and the offsets of their states in ``X``."""
-    me: list[FmuModelExchangeUnit] = [u for u in master.stateful if isinstance(u, FmuModelExchangeUnit)]
-    offsets = np.cumsum([0] + [u.nx for u in me]).tolist()
-    fmus = [u.fmu for u in me]
-    if any(f is None for f in fmus):  # pragma: no cover - initialised above
-        raise CosimError("FMU not instantiated")
-    return me, offsets
-
-
-def _set_time(me: list[FmuModelExchangeUnit], t: float) -> None:
-    """Set the time ``t`` of every FMU in ``me``."""
-    for u in me:
-        u.fmu.setTime(t)  # type: ignore[union-attr]
-
-
-def _evaluate(master: Master, me: list[FmuModelExchangeUnit]) -> None:
-    """Read the outputs of ``me``, evaluate the network and write the inputs of ``me``."""
-    for u in me:
-        master.outputs_of(u.name)[:] = u.outputs()
-    master.network()
-    for u in me:
-        u.write_inputs(master.inputs_of(u.name))
-
-
-class _NoInput:
-    """FMPy's solver input: none (the network sets the inputs in the right-hand side)."""
-
-    def apply(self, t: float) -> None:
-        """Nothing to apply."""
-
-
-def _cvode_solver(
-    master: Master,
-    me: list[FmuModelExchangeUnit],
-    offsets: list[int],
-    t0: float,
-    rtol: float,
-    max_steps: int,
-) -> CVodeSolver:
-    """FMPy's CVODE over the states of ``me`` at ``offsets``, the network evaluated in the right-hand side."""
-    n = int(offsets[-1])
-
-    def each(ptr: Any, call: str) -> None:
-        for u, off in zip(me, offsets, strict=False):
-            getattr(u.fmu, call)(_offset(ptr, off), u.nx)
-
-    def get_x(px: Any, _n: int) -> None:
-        each(px, "getContinuousStates")
-
-    def set_x(px: Any, _n: int) -> None:
-        each(px, "setContinuousStates")
-
-    def get_nominals(px: Any, _n: int) -> None:
-        each(px, "getNominalsOfContinuousStates")
-
-    def set_time(t: float) -> None:
-        _set_time(me, t)
-
-    def get_dx(pdx: Any, _n: int) -> None:
-        _evaluate(master, me)
-        each(pdx, "getContinuousStateDerivatives")
-
-    return CVodeSolver(
-        nx=n,
-        nz=0,
-        get_x=get_x,
-        set_x=set_x,
-        get_dx=get_dx,
-        get_z=lambda z, nz: None,
-        get_nominals=get_nominals,
-        set_time=set_time,
-        input=_NoInput(),
-        startTime=t0,
-        relativeTolerance=rtol,
-        maxNumSteps=max_steps,
-    )
-
-
-def _step_on_grid(
-    solver: CVodeSolver,
-    master: Master,
-    me: list[FmuModelExchangeUnit],
-    grid: np.ndarray,
-    records: list[np.ndarray],
-) -> None:
-    """Step ``solver`` from grid point to grid point, appending the network outputs to ``records``."""
-    for k in range(1, len(grid)):
-        try:
-            solver.step(float(grid[k - 1]), float(grid[k]))
-        except RuntimeError as exc:
-            raise SimulationError("<monolithic>", "<states>", float(grid[k - 1]), str(exc)) from None
-        _set_time(me, float(grid[k]))
-        _evaluate(master, me)
-        records.append(master.record())
-
-
-def _cvode_stats(solver: CVodeSolver) -> dict[str, int]:
-    """CVODE's right-hand-side evaluation and step counters of ``solver``."""
-    stats = {name: _counter(solver, name) for name in ("CVodeGetNumRhsEvals", "CVodeGetNumLinRhsEvals")}
-    stats["CVodeGetNumSteps"] = _counter(solver, "CVodeGetNumSteps")
-    return stats
-
-
-def _counter(solver: CVodeSolver, name: str) -> int:
-    fn = getattr(_cv.sundials_cvode, name)
-    fn.argtypes = [ctypes.c_void_p, ctypes.POINTER(ctypes.c_long)]
-    fn.restype = ctypes.c_int
-    v = ctypes.c_long()
-    fn(solver.cvode_mem, ctypes.byref(v))
-    return int(v.value)
+    return Reference(grid.copy(), outputs, unit_names, "fmu", rtol, wall, stats)
 
 
 def monolithic_casadi(

@@ -178,7 +178,9 @@ def zero_current() -> Outcome:
     ds = api.run("guidance", {"parts.coil.voltage": "0 V"}, stop_time=0.05)
     fmax = float(np.max(np.abs(ds["magnetic_force"].values)))
     exc = _tip_excursion(ds)
-    ok = ds.attrs["status"] == "ok" and _finite(ds) and fmax == 0.0 and exc < 1e-6
+    # 0 up to round-off: one CVODE system (the monolithic default) pivots the coil's rows with the
+    # finger's in its LU, so the coil current at 0 V is 0 to about 1e-50 A, not exactly
+    ok = ds.attrs["status"] == "ok" and _finite(ds) and fmax <= 1e-30 and exc < 1e-6
     return Outcome(
         ok,
         f"status {ds.attrs['status']}, max |F| = {fmax:g} N, tip excursion {exc * 1e9:.3g} nm",
@@ -272,7 +274,7 @@ CASES = [
         "stopped at the first step past 130 degC; violation in events; margin in (-2, 0) K",
         over_limit,
     ),
-    Case("zero_current", "coil at 0 V", "ok; magnetic force exactly 0; tip moves < 1 um", zero_current),
+    Case("zero_current", "coil at 0 V", "ok; magnetic force 0 (< 1e-30 N); tip moves < 1 um", zero_current),
     Case("far_apart", "target 2.27 m away", "ok; |F| < 1e-5 N; no contact; tip moves < 10 um", far_apart),
     Case(
         "jacobi_unstable",

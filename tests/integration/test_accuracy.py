@@ -163,7 +163,12 @@ def test_cosim_accuracy_writes_dataset_plot_and_table(tmp_path, capsys):
     assert "| algorithm | observed order | error / tolerance (adaptive) |" in md and "gauss-seidel x1" in md
     for var in ds.data_vars.values():
         assert "units" in var.attrs and "long_name" in var.attrs
-    assert (ds["status"].values == "ok").all()
+    # the adaptive rows control their error; a fixed-step row may carry status 'inaccurate' (its coupling
+    # error estimate above master.accuracy: jacobi x0 at 1 ms over the first 10 ms, docs/reliability.md)
+    assert (
+        ds["status"].sel(algorithm=["adaptive gauss-seidel x1", "adaptive gauss-seidel x1 global"]) == "ok"
+    ).all()
+    assert set(ds["status"].values.ravel()) <= {"ok", "inaccurate"}
     # the observed order of a fixed-step row is the slope of log error over log mean step
     for a in ("jacobi x0", "gauss-seidel x1"):
         e, h = ds["error"].sel(algorithm=a).values, ds["mean_step"].sel(algorithm=a).values

@@ -107,6 +107,9 @@ def test_connection_size_mismatch_is_caught_on_load(tmp_path, capsys):
     text = GUIDANCE.replace(
         'from = "coil.moment"\nto = "magnetics.coil_moment"',
         'from = "coil.moment"\nto = "magnetics.coil_axis"',
+    ).replace(  # one source per input: the axis input is fed by the moment only
+        'from = "finger.tip_axis"\nto = "magnetics.coil_axis"',
+        'from = "finger.tip_axis"\nto = "magnetics.coil_moment"',
     )
     path = _scene(tmp_path, text)
     code = cli.main(["run", str(path)])

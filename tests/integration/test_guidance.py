@@ -91,6 +91,7 @@ def test_divergence_is_diagnosed_and_partial_result_kept():
         algorithm="jacobi",
         step=2e-3,
         stop_time=0.3,
+        accept_inaccurate=True,  # past the load-time refusal (omega h = 280): the run's own diagnosis
     )
     assert ds.attrs["status"] == "failed"
     msg = ds.attrs["message"]

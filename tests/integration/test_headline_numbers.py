@@ -28,7 +28,7 @@ def printed(text: str) -> object:
 
 @pytest.fixture(scope="module")
 def guidance():
-    ds = cosim.run("guidance")  # the README's run: 0.6 s, Gauss-Seidel, 0.5 ms macro step
+    ds = cosim.run("guidance")  # the README's run: 0.6 s, monolithic ("auto"), 0.5 ms output grid
     assert ds.attrs["status"] == "ok", ds.attrs["message"]
     return ds
 
@@ -63,9 +63,11 @@ def test_printed_tolerance_is_half_a_unit_of_the_last_digit():
 # ---------------------------------------------------------------- guidance
 def test_guidance_headline(guidance):
     ds = guidance
-    assert ds.attrs["algorithm"] == "gauss-seidel" and ds.attrs["macro_step"] == 0.5e-3
+    assert ds.attrs["algorithm"] == "monolithic" and ds.attrs["algorithm_requested"] == "auto"
+    assert ds.attrs["macro_step"] == 0.5e-3
     assert float(ds["time"][-1]) == pytest.approx(0.6, abs=1e-12)
-    assert float(ds["contact_time"]) * MS == printed("104.6")
+    # monolithic: the reference's 104.29 ms (Gauss-Seidel with hold at 0.5 ms: 104.63 ms, +0.34 ms)
+    assert float(ds["contact_time"]) * MS == printed("104.3")
     # penalty penetration at rest: final gap is minus the penetration
     assert -float(ds["final_gap"]) * MM == printed("0.36")
     # the coil warms by 0.12 K in 0.6 s
@@ -81,7 +83,9 @@ def test_guidance_contact_time_does_not_depend_on_the_stop_time(guidance, guidan
 # ---------------------------------------------------------------- adduction / abduction
 def test_adduction_headline(adduction):
     ds = adduction
-    assert float(ds["contact_time"]) * MS == printed("19.2")
+    assert ds.attrs["algorithm"] == "monolithic"
+    # one CVODE system (Jacobi at 0.5 ms: 19.22 ms, +0.38 ms of coupling error)
+    assert float(ds["contact_time"]) * MS == printed("18.8")
     assert float(ds["initial_tip_distance"]) * CM == printed("2.80")
     assert float(ds["final_tip_distance"]) * CM == printed("1.98")
 

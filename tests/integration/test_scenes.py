@@ -159,11 +159,14 @@ def test_thin_object_holding_force():
 
 # ---------------------------------------------------------------- pruning (docs/physics.md, "Thermal-state omission")
 def test_omitting_the_thermal_state_when_the_bound_allows():
-    full = cosim.run("guidance", stop_time=0.02)
+    # one CVODE system for both runs (monolithic): at rtol 1e-9, so that its error (about rtol
+    # times the motion, and different for the two state vectors) is below the omission's effect
+    tight = {"master.rtol": 1e-9}
+    full = cosim.run("guidance", stop_time=0.02, overrides=tight)
     om = cosim.run(
         "guidance",
         stop_time=0.02,
-        overrides={"parts.coil.thermal": False, "parts.coil.drift_tolerance": 2e-5},
+        overrides={**tight, "parts.coil.thermal": False, "parts.coil.drift_tolerance": 2e-5},
     )
     assert json.loads(om.attrs["omitted_parts"]) == ["coil.thermal_state"]
     bound = json.loads(om.attrs["omission_bounds"])["coil.thermal_state"]

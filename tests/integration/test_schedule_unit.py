@@ -94,5 +94,5 @@ def test_misaligned_grid_and_iterated_coupling_are_refused():
     with pytest.raises(CosimError, match="not a communication point"):
         attach_schedule(asm, bad, "coil")
     asm = builder.assemble(_coil_only("gauss-seidel-iterated"))
-    with pytest.raises(CosimError, match="jacobi or gauss-seidel"):
+    with pytest.raises(CosimError, match="jacobi, gauss-seidel or auto"):
         attach_schedule(asm, _schedule(), "coil")

@@ -20,9 +20,10 @@ LAYERS = [
     ("parts",),
     ("config",),
     ("assembly",),
-    ("analysis", "schedule"),
+    ("analysis", "schedule", "export"),
     ("api",),
     ("verification", "study"),
+    ("design",),
     ("cli",),
     ("__init__", "__main__"),
 ]

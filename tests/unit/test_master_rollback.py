@@ -43,9 +43,17 @@ def test_model_exchange_unit_repeats_a_step_bit_for_bit(assembly, name):
     np.testing.assert_array_equal(unit.states, x_first)
 
 
-def test_master_step_repeated_after_rollback_is_bit_identical(assembly):
+@pytest.mark.parametrize("history", [False, True])
+def test_master_step_repeated_after_rollback_is_bit_identical(assembly, history):
+    # with cvode_history the first try continues CVODE's history and the repeat restarts it
+    # (a rollback always restarts): the same step to CVODE's tolerance, not bit for bit
     settings = MasterSettings(
-        algorithm="gauss-seidel", step=5e-4, stop_time=0.01, order=("coil", "finger"), extrapolation=1
+        algorithm="gauss-seidel",
+        step=5e-4,
+        stop_time=0.01,
+        order=("coil", "finger"),
+        extrapolation=1,
+        cvode_history=history,
     )
     master = Master(assembly.units, assembly.connections, settings, assembly.fixed_inputs)
     master.start()
@@ -57,6 +65,11 @@ def test_master_step_repeated_after_rollback_is_bit_identical(assembly):
     out_first = master._outputs_vector()
     master._restore(saved)
     second = master._advance(t, 5e-4)
+    if history:  # two integrations of one step at the units' rtol 1e-6 (a local tolerance): within
+        # 2e-4 of each output's size during the coil's 2 ms current transient (measured 5.6e-5)
+        scale = np.maximum(np.abs(out_first), 1e-3)
+        assert np.max(np.abs(master._outputs_vector() - out_first) / scale) < 2e-4
+        return
     np.testing.assert_array_equal(second.Y, first.Y)
     np.testing.assert_array_equal(second.U, first.U)
     np.testing.assert_array_equal(master._outputs_vector(), out_first)
