@@ -5,12 +5,16 @@ from scratch with each worker count into a temporary directory, checks that ever
 the same metrics, bit for bit, and prints a markdown table (also written to
 ``benchmarks/results_study.md``).
 
-    .venv/bin/python benchmarks/bench_study.py                 # 1 and 2 workers, once each
+    .venv/bin/python benchmarks/bench_study.py                 # serial, pool and Dask, once each
     .venv/bin/python benchmarks/bench_study.py --workers 1 2 --repeat 2 --scheduler local
 
 The wall time is what ``cosim study`` takes apart from importing cosim: loading and
-checking the study, the two-step run of the base scene, starting the workers (spawned
-processes that import cosim), the cases and writing the files.  Parallel efficiency
+checking the study, the two-step run of the base scene, starting the workers (the pool forks
+them from the study process; a LocalCluster's come from the forkserver, started once per
+process), the cases and writing the files.  Dask runs twice: ``local`` starts a LocalCluster
+for the study (its start is timed; the forkserver's too, in the first round);
+``cluster`` runs on a LocalCluster started before the timer
+(``scheduler=Client(cluster)``, the way one uses a running cluster).  Parallel efficiency
 E(n) = rate(n) / (n x rate(1)).  With n workers on n cores, E < 1 comes from starting the
 workers, the last cases finishing while a worker waits, and cores shared with other jobs.
 Not a test: it asserts nothing about speed. The machine may be shared with other jobs: the
@@ -34,6 +38,7 @@ from typing import Any
 import numpy as np
 
 import cosim
+from cosim.study import runner
 from cosim.study.schema import load
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -61,6 +66,10 @@ def side_by_side(study: str, tmp: str, tag: str, k: int = 2) -> float:
     return max(times)
 
 
+EXECUTORS = {
+    "local": "dask, LocalCluster started by the study",
+    "cluster": "dask, LocalCluster started before",
+}
 Config = tuple[int, str | None]  # (workers, Dask scheduler or None for the process pool / in process)
 
 
@@ -70,7 +79,13 @@ def _arguments() -> argparse.Namespace:
     ap.add_argument("--study", default=str(ROOT / "studies" / "guidance_current_offset.toml"))
     ap.add_argument("--workers", type=int, nargs="+", default=[1, 2])
     ap.add_argument("--repeat", type=int, default=1, help="runs per worker count (interleaved; best kept)")
-    ap.add_argument("--scheduler", help="also time Dask: 'local' (LocalCluster) or an address")
+    ap.add_argument(
+        "--scheduler",
+        nargs="*",
+        default=["local", "cluster"],
+        help="Dask runs: 'local' (a LocalCluster per study), 'cluster' (one started before timing), "
+        "an address; none: no Dask",
+    )
     ap.add_argument("--no-control", action="store_true", help="skip two 1-worker studies side by side")
     ap.add_argument("--output", default=str(ROOT / "benchmarks" / "results_study.md"))
     return ap.parse_args()
@@ -105,12 +120,20 @@ def _time_runs(
     reference = None
     loads = [os.getloadavg()[0]]
     control: list[float] = []
+    clusters: dict[int, Any] = {}  # started before the first "cluster" run, not timed
+    clients: dict[int, Any] = {}
     with tempfile.TemporaryDirectory() as tmp:
         for rep in range(args.repeat):
             for w, sched in configs:
                 out = Path(tmp) / f"w{w}-{sched or 'pool'}-{rep}.h5"
                 t0 = time.perf_counter()
-                ds = cosim.study(args.study, out=out, workers=w, scheduler=sched, progress=False)
+                if sched == "cluster" and w not in clients:
+                    from distributed import Client
+
+                    clusters[w] = runner.local_cluster(w)
+                    clients[w] = Client(clusters[w])
+                target = clients[w] if sched == "cluster" else sched
+                ds = cosim.study(args.study, out=out, workers=w, scheduler=target, progress=False)
                 wall = time.perf_counter() - t0
                 if wall < min(times[(w, sched)], default=np.inf):
                     per_case[(w, sched)] = float(np.nanmean(ds["wall_time"].values))  # of the best run
@@ -123,6 +146,9 @@ def _time_runs(
                 control.append(side_by_side(args.study, tmp, str(rep)))
                 loads.append(os.getloadavg()[0])
                 print(f"control, 2 x 1 worker side by side: {control[-1]:.1f} s", file=sys.stderr)
+    for w in clusters:
+        clients[w].close()
+        clusters[w].close()
     return times, per_case, loads, control
 
 
@@ -140,7 +166,11 @@ def _rows(
         best = min(ts)
         rate = 60 * n / best
         eff = f"{rate / (w * rate1):.2f}" if rate1 else "-"
-        executor = sched and f"dask ({sched})" or ("process pool" if w > 1 else "in process")
+        executor = (
+            EXECUTORS.get(sched or "", f"dask ({sched})")
+            if sched
+            else ("process pool" if w > 1 else "in process")
+        )
         rows.append(f"| {w} | {executor} | {best:.1f} | {rate:.1f} | {per_case[(w, sched)]:.2f} | {eff} |")
     if control and rate1:
         best = min(control)
@@ -192,8 +222,7 @@ def main() -> int:
     st = load(args.study)
     n = len(st.cases)
     configs: list[Config] = [(w, None) for w in args.workers]
-    if args.scheduler:
-        configs += [(w, args.scheduler) for w in args.workers if w > 1]
+    configs += [(w, sched) for sched in args.scheduler for w in args.workers if w > 1]
     cosim.run(st.scene_path, stop_time=1e-3)  # FMUs built before anything is timed
     times, per_case, loads, control = _time_runs(args, st, configs)
     text = _report(args, st, times, _rows(times, per_case, control, n), loads, control)

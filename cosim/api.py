@@ -127,9 +127,17 @@ def _time_scale_check(
     """The macro step against the scene's fastest coupled time scale (:mod:`cosim.config.timescales`):
     an error, or (``accept``) the reason the run will be marked ``inaccurate``; empty when it resolves it."""
     if settings.adaptive:
-        return ""  # the adaptive step finds its own (a monolithic run samples its outputs at the step)
+        return ""  # the adaptive step finds its own
+    # A monolithic run has no coupling error, but its events are located on the step's grid: the contact
+    # and coil scales apply to it too (guidance at 0.1 s would put contact at 185 ms, not 104).  The
+    # finger's own modes only matter where its force is held over the step: co-simulation.
+    from cosim.master import monolithic
+
     values = {name: p.values for name, p in assembly.parameter_sets.items()}
-    reason = timescales.check_step(settings.step, timescales.coupled(sc.parts, sc.connections, values))
+    resolved = monolithic.resolve(settings, assembly.units, assembly.connections, assembly.fixed_inputs)
+    blocks = {} if resolved == "monolithic" else assembly.blocks
+    scales = timescales.coupled(sc.parts, sc.connections, values, blocks)
+    reason = timescales.check_step(settings.step, scales)
     if reason and not accept:
         raise InputError(sc.source, "master.step", f"{reason} (or --accept-inaccurate)")
     return reason

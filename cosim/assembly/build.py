@@ -48,14 +48,13 @@ import fmpy.validation
 from cosim_models import MODELS_DIR
 from cosim_models.block import Block, build_dae
 
-from cosim.assembly import fmu_fixes
-from cosim.core import files, quantities
+from cosim.assembly import fmi_units, fmu_fixes
+from cosim.core import files
 from cosim.errors import BuildError, CacheError
 
 BUILD_FORMAT = 3
 """Version of the export post-processing; part of the content hash."""
 CASADI_VERSION = str(getattr(ca, "__version__", "unknown"))
-_DIM_ATTRS = ("m", "kg", "s", "A", "K", "rad")
 log = logging.getLogger(__name__)
 
 
@@ -168,6 +167,25 @@ def compiler() -> str:
     return cc
 
 
+def rebuild_compiler(target: Path, what: str, problem: str) -> str:
+    """:func:`compiler` for (re)building the cached ``target`` (a ``what``) because of ``problem``.
+
+    Without a compiler, a ``target`` that exists (and so failed its check) is a
+    :class:`~cosim.errors.CacheError`; one that does not is the :class:`BuildError`.  A rebuild of
+    an existing ``target`` is logged as a warning naming the problem."""
+    try:
+        cc = compiler()
+    except BuildError as exc:
+        if target.exists():
+            raise CacheError(
+                f"{target}: the cached {what} fails its check and cannot be rebuilt: {exc}"
+            ) from None
+        raise
+    if target.exists():
+        log.warning("rebuilding %s: %s", target.name, problem)
+    return cc
+
+
 @contextmanager
 def _chdir(path: Path) -> Iterator[None]:
     old = Path.cwd()
@@ -188,16 +206,8 @@ def _patch_model_description(path: Path, starts: dict[str, float]) -> None:
         name = el.get("name")
         if name in starts and el.get("start") is not None:
             el.set("start", repr(float(starts[name])))
-    units = sorted({str(el.get("unit")) for el in root.iter() if el.get("unit")})
-    if units and root.find("UnitDefinitions") is None:
-        defs = ET.Element("UnitDefinitions")
-        for name in units:
-            parsed = quantities.parse(name)
-            unit = ET.SubElement(defs, "Unit", {"name": name})
-            attrs = {a: str(e) for a, e in zip(_DIM_ATTRS, parsed.dims, strict=True) if e}
-            if parsed.factor != 1.0:
-                attrs["factor"] = repr(parsed.factor)
-            ET.SubElement(unit, "BaseUnit", attrs)
+    defs = fmi_units.unit_definitions(str(el.get("unit")) for el in root.iter() if el.get("unit"))
+    if defs is not None and root.find("UnitDefinitions") is None:
         children = list(root)
         index = next(
             (k for k, el in enumerate(children) if el.tag not in ("ModelExchange", "CoSimulation")), 0
@@ -235,16 +245,7 @@ def build(block: Block, force: bool = False) -> BuiltFMU:
 
 def _compile(block: Block, target: Path, problem: str) -> None:
     """Export, compile, patch and pack ``block`` into ``target`` (atomically); ``problem``: why."""
-    try:
-        compiler()
-    except BuildError as exc:
-        if target.exists():
-            raise CacheError(
-                f"{target}: the cached FMU fails its check and cannot be rebuilt: {exc}"
-            ) from None
-        raise
-    if target.exists():
-        log.warning("rebuilding %s: %s", target.name, problem)
+    rebuild_compiler(target, "FMU", problem)
     dae = build_dae(block)
     include = Path(fmpy.__file__).resolve().parent / "c-code"
     with tempfile.TemporaryDirectory(prefix=f"cosim-build-{block.name}-") as tmp:

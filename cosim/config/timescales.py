@@ -16,9 +16,13 @@ coupling error estimate, :mod:`cosim.master.error_estimate`, says how much).  Th
   units (a loop through the coupling; a coil driven only by its own voltage is
   integrated inside its FMU and its transient is no coupled time scale).
 
-The linearised modes of the finger itself are integrated inside the finger FMU
-(CVODE, stiff) and couple to the others only through the forces, whose fastest
-scale is the contact; they are not listed separately.
+* **finger modes** of a finger whose inputs are connected to other units: the
+  eigenvalues ``λ`` of its linearised dynamics at its initial state
+  (:func:`cosim.parts.finger.modes`); the fastest *oscillatory* mode (a complex
+  pair) gives ``τ = 1 / |λ|``.  The real (overdamped) modes are not coupled time
+  scales: they are integrated inside the finger FMU (CVODE, BDF, stiff), and a
+  decaying mode driven by an input held over the step is stable at any step (the
+  bundled fingers' fastest decays are 3.4 µs, their fastest oscillation 10 ms).
 """
 
 from __future__ import annotations
@@ -27,6 +31,10 @@ import math
 from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any
+
+import numpy as np
+
+from cosim.parts import finger as finger_part
 
 
 @dataclass(frozen=True)
@@ -54,9 +62,11 @@ def coupled(
     parts: Mapping[str, dict[str, Any]],
     connections: list[tuple[str, str, str, str]],
     values: Mapping[str, Mapping[str, float]],
+    blocks: Mapping[str, Any] | None = None,
 ) -> list[TimeScale]:
-    """The coupled time scales of a scene: ``parts`` (validated), its connections, and the SI parameter
-    ``values`` of every part with a parameter set (name -> key -> value)."""
+    """The coupled time scales of a scene: ``parts`` (validated), its connections, the SI parameter
+    ``values`` of every part with a parameter set (name -> key -> value) and the assembly's scene
+    ``blocks`` (name -> :class:`~cosim_models.block.Block` with its initial state; the finger modes)."""
     scales: list[TimeScale] = []
     for name, part in parts.items():
         if part["type"] != "magnetics":
@@ -86,7 +96,31 @@ def coupled(
         if part["type"] == "coil" and name in fed and "L" in v and v.get("R20", 0) > 0:
             tau = float(v["L"]) / float(v["R20"])
             scales.append(TimeScale(tau, f"circuit of coil parts.{name}: L/R20 = {tau * 1e3:.3g} ms"))
+        if part["type"] == "finger" and name in fed and blocks is not None and name in blocks:
+            scales += _finger_modes(name, part, blocks[name])
     return sorted(scales, key=lambda s: s.seconds)
+
+
+OSCILLATORY = 1e-9
+"""A mode is oscillatory when ``|Im λ| > OSCILLATORY |λ|`` (a real mode's finite-difference imaginary part is 0)."""
+
+
+def _finger_modes(name: str, part: Mapping[str, Any], block: Any) -> list[TimeScale]:
+    """The fastest oscillatory mode of finger ``name`` (none when all its modes are real)."""
+    lam = finger_part.modes(block, float(part["pressure"]))
+    osc = lam[np.abs(lam.imag) > OSCILLATORY * np.abs(lam)]
+    if osc.size == 0:
+        return []
+    fast = osc[np.argmax(np.abs(osc))]
+    size = abs(fast)
+    return [
+        TimeScale(
+            1.0 / size,
+            f"fastest oscillatory mode of finger parts.{name}: 1/|lambda| with lambda = "
+            f"{fast.real:.3g} +- {abs(fast.imag):.3g}j 1/s ({abs(fast.imag) / (2 * math.pi):.3g} Hz, "
+            f"damping ratio {-fast.real / size:.2f}) at its initial state",
+        )
+    ]
 
 
 STABILITY = 2.0

@@ -147,7 +147,7 @@ def _stale_temporaries(target: Path) -> None:
         if not parts or not parts[0].isdigit():
             continue
         pid = int(parts[0])
-        if pid == os.getpid() or _alive(pid):
+        if pid == os.getpid() or alive(pid):
             continue
         with suppress(OSError):
             tmp.unlink()
@@ -158,7 +158,8 @@ def glob_escape(name: str) -> str:
     return re.sub(r"([*?\[])", r"[\1]", name)
 
 
-def _alive(pid: int) -> bool:
+def alive(pid: int) -> bool:
+    """Does process ``pid`` exist?"""
     try:
         os.kill(pid, 0)
     except ProcessLookupError:
@@ -197,29 +198,43 @@ def _replace(tmp: Path, target: Path, what: str) -> None:
     os.replace(tmp, target)
 
 
-def atomic_write(path: str | Path, writer: Callable[[BinaryIO], object], what: str = "output") -> Path:
-    """Write ``path`` through ``writer(file)`` atomically (see the module docstring); returns the
-    final path.  I/O failures (full disk, read-only, permission) become one :class:`OutputError`."""
+@contextmanager
+def _staged(path: str | Path, what: str, keep_suffix: bool = False) -> Iterator[tuple[Path, Path]]:
+    """``(target, temporary)`` for an atomic write of ``path``: the directory made, stale temporaries
+    of earlier runs removed, the temporary (with the target's suffix if ``keep_suffix``) removed
+    afterwards whatever happens; I/O failures become one :class:`OutputError`."""
     target = check_output(path, what)
     try:
         target.parent.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
         raise io_error(target, what, exc) from None
     _stale_temporaries(target)
-    tmp = temporary_name(target)
+    tmp = temporary_name(target, target.suffix if keep_suffix else "")
     try:
-        fd = os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o666)
-        with os.fdopen(fd, "wb") as f:
-            writer(f)
-            f.flush()
-            os.fsync(f.fileno())
-        _replace(tmp, target, what)
-        fsync_dir(target.parent)
+        yield target, tmp
     except OSError as exc:
         raise io_error(target, what, exc) from None
     finally:
         with suppress(OSError):
             tmp.unlink()
+
+
+def _install(tmp: Path, target: Path, what: str) -> None:
+    """Rename the written, fsynced ``tmp`` over ``target`` and flush the directory entry."""
+    _replace(tmp, target, what)
+    fsync_dir(target.parent)
+
+
+def atomic_write(path: str | Path, writer: Callable[[BinaryIO], object], what: str = "output") -> Path:
+    """Write ``path`` through ``writer(file)`` atomically (see the module docstring); returns the
+    final path.  I/O failures (full disk, read-only, permission) become one :class:`OutputError`."""
+    with _staged(path, what) as (target, tmp):
+        fd = os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o666)
+        with os.fdopen(fd, "wb") as f:
+            writer(f)
+            f.flush()
+            os.fsync(f.fileno())
+        _install(tmp, target, what)
     return target
 
 
@@ -238,14 +253,7 @@ def atomic_path(path: str | Path, what: str = "output") -> Iterator[Path]:
     """For writers that want a file name (matplotlib): yields a temporary path with the same suffix
     in the target's directory; on success it is fsynced and renamed over ``path`` (if it was
     written at all), on error removed."""
-    target = check_output(path, what)
-    try:
-        target.parent.mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        raise io_error(target, what, exc) from None
-    _stale_temporaries(target)
-    tmp = temporary_name(target, target.suffix)
-    try:
+    with _staged(path, what, keep_suffix=True) as (target, tmp):
         yield tmp
         if tmp.exists():
             fd = os.open(tmp, os.O_RDONLY)
@@ -253,13 +261,7 @@ def atomic_path(path: str | Path, what: str = "output") -> Iterator[Path]:
                 os.fsync(fd)
             finally:
                 os.close(fd)
-            _replace(tmp, target, what)
-            fsync_dir(target.parent)
-    except OSError as exc:
-        raise io_error(target, what, exc) from None
-    finally:
-        with suppress(OSError):
-            tmp.unlink()
+            _install(tmp, target, what)
 
 
 def lock_path(path: str | Path) -> Path:

@@ -11,6 +11,8 @@ from __future__ import annotations
 
 import json
 import math
+import os
+import stat
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -18,6 +20,7 @@ from typing import Any
 import numpy as np
 import xarray as xr
 
+from cosim.core import files as core_files
 from cosim.design import baseline as bl
 from cosim.design import optimise as opt
 from cosim.design import report
@@ -25,6 +28,7 @@ from cosim.design import search as srch
 from cosim.design import verify as ver
 from cosim.design.spec import Spec
 from cosim.design.spec import load as load_spec
+from cosim.errors import OutputError
 
 
 @dataclass
@@ -140,6 +144,34 @@ def _with_kept(
     return values, sources
 
 
+OUTPUTS = ("design.h5", "design.png", "design_coil.toml", "design_magnet.toml", "design_scene.toml")
+"""The files a design writes into its output directory (and the verification runs' own)."""
+
+
+def check_out_dir(out_dir: Path) -> Path:
+    """``out_dir``, created, if it can be the design's output directory: absent or a directory (a
+    symlink counts as its target) this process may write into, with none of :data:`OUTPUTS` a
+    directory, device or FIFO.  Raises :class:`~cosim.errors.OutputError` (one line), before any work."""
+    what = "design output directory"
+    try:
+        st = os.stat(out_dir)  # follows symlinks: the kind of the target is what counts
+    except FileNotFoundError:
+        st = None
+    except OSError as exc:
+        raise core_files.io_error(out_dir, what, exc) from None
+    if st is not None and not stat.S_ISDIR(st.st_mode):
+        raise OutputError(
+            f"{out_dir}: is {core_files.kind(st.st_mode)}; the {what} must be a directory (or a new path)"
+        )
+    for name in OUTPUTS:  # the nearest existing ancestor is a writable directory; no output is a FIFO, ...
+        core_files.check_output(out_dir / name, f"design file {name}")
+    try:
+        out_dir.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise core_files.io_error(out_dir, what, exc) from None
+    return out_dir
+
+
 def design(
     spec_path: str | Path,
     out: str | Path | None = None,
@@ -152,8 +184,7 @@ def design(
     ``workers``/``scheduler``: as :func:`cosim.study` (the verification studies); ``baseline``
     overrides the spec's ``verify.baseline``."""
     spec = load_spec(spec_path)
-    out_dir = Path(out) if out is not None else Path("out") / spec.name
-    out_dir.mkdir(parents=True, exist_ok=True)
+    out_dir = check_out_dir(Path(out) if out is not None else Path("out") / spec.name)
     coil = opt.coil_constants(spec)
     chosen, front, cands = _choose(spec, coil)
     files = _write_parameter_sets(spec, chosen, out_dir)

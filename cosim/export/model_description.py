@@ -3,7 +3,7 @@
 The value references follow ``templates/cosim_core.h``: ``time`` (0), the states, the inputs,
 the parameters, the initial states ``<state>_start``, the outputs, the derivatives
 ``der(<state>)`` and three integrator statistics.  Every variable carries its unit, with a
-``<UnitDefinitions>`` entry (SI base-unit exponents from :mod:`cosim.core.quantities`); start
+``<UnitDefinitions>`` entry (:func:`cosim.assembly.fmi_units.unit_definitions`); start
 values are written with ``repr`` (exact doubles).
 """
 
@@ -13,9 +13,8 @@ import xml.etree.ElementTree as ET
 from dataclasses import dataclass
 from datetime import UTC, datetime
 
-from cosim.core import quantities
+from cosim.assembly import fmi_units
 
-_DIM_ATTRS = ("m", "kg", "s", "A", "K", "rad")
 STATS = (
     ("cosim_internal_steps", "accepted internal Radau steps since instantiation"),
     ("cosim_rejected_steps", "rejected internal Radau steps (error test or Newton failure)"),
@@ -58,19 +57,21 @@ def _fmt(value: float) -> str:
     return repr(float(value))
 
 
-def _unit_definitions(variables: tuple[Variable, ...]) -> ET.Element | None:
-    units = sorted({v.unit for v in variables if v.unit})
-    if not units:
-        return None
-    defs = ET.Element("UnitDefinitions")
-    for name in units:
-        parsed = quantities.parse(name)
-        unit = ET.SubElement(defs, "Unit", {"name": name})
-        attrs = {a: str(e) for a, e in zip(_DIM_ATTRS, parsed.dims, strict=True) if e}
-        if parsed.factor != 1.0:
-            attrs["factor"] = repr(parsed.factor)
-        ET.SubElement(unit, "BaseUnit", attrs)
-    return defs
+def _units_and_experiment(root: ET.Element, d: Description) -> None:
+    """Append the ``UnitDefinitions`` (if any unit) and ``DefaultExperiment`` elements to ``root``."""
+    defs = fmi_units.unit_definitions(v.unit for v in d.variables)
+    if defs is not None:
+        root.append(defs)
+    ET.SubElement(
+        root,
+        "DefaultExperiment",
+        {
+            "startTime": "0.0",
+            "stopTime": _fmt(d.stop_time),
+            "tolerance": _fmt(d.rtol),
+            "stepSize": _fmt(d.step),
+        },
+    )
 
 
 def _attributes(v: Variable, version: str, me: bool) -> tuple[dict[str, str], dict[str, str]]:
@@ -127,19 +128,7 @@ def _fmi3(d: Description) -> ET.Element:
             "hasEventMode": "false",
         },
     )
-    defs = _unit_definitions(d.variables)
-    if defs is not None:
-        root.append(defs)
-    ET.SubElement(
-        root,
-        "DefaultExperiment",
-        {
-            "startTime": "0.0",
-            "stopTime": _fmt(d.stop_time),
-            "tolerance": _fmt(d.rtol),
-            "stepSize": _fmt(d.step),
-        },
-    )
+    _units_and_experiment(root, d)
     mv = ET.SubElement(root, "ModelVariables")
     for v in d.variables:
         common, typed = _attributes(v, "3.0", me=False)
@@ -180,19 +169,7 @@ def _fmi2(d: Description, me: bool) -> ET.Element:
         ET.SubElement(root, "ModelExchange", caps | {"completedIntegratorStepNotNeeded": "true"})
     else:
         ET.SubElement(root, "CoSimulation", caps | {"canHandleVariableCommunicationStepSize": "true"})
-    defs = _unit_definitions(d.variables)
-    if defs is not None:
-        root.append(defs)
-    ET.SubElement(
-        root,
-        "DefaultExperiment",
-        {
-            "startTime": "0.0",
-            "stopTime": _fmt(d.stop_time),
-            "tolerance": _fmt(d.rtol),
-            "stepSize": _fmt(d.step),
-        },
-    )
+    _units_and_experiment(root, d)
     mv = ET.SubElement(root, "ModelVariables")
     index = {}  # vr -> 1-based index of the ScalarVariable
     for k, v in enumerate(d.variables, start=1):

@@ -597,6 +597,16 @@ class Master:
         """The current outputs of every unit, concatenated in unit order (one recorded row)."""
         return np.concatenate([self._y[n] for n in self.units])
 
+    def _record_fixed(
+        self, k: int, n_steps: int, stopped: bool, records_t: list[float], records: list[np.ndarray]
+    ) -> bool:
+        """Record the end of fixed step ``k`` of ``n_steps`` if a monitor ``stopped`` the run, at every
+        ``record_every``-th step and at the last; returns ``stopped``."""
+        if stopped or (k + 1) % self.settings.record_every == 0 or k + 1 == n_steps:
+            records_t.append(self.settings.start_time + (k + 1) * self.settings.step)
+            records.append(self.record())
+        return stopped
+
     def _run_fixed(self, n_steps: int, records_t: list[float], records: list[np.ndarray]) -> str:
         s = self.settings
         h = s.step
@@ -624,13 +634,9 @@ class Master:
             if pending is not None and sampler.due(k - 1):
                 sampler.add(error_estimate.difference(self, pending))
                 pending = None
-            if self.monitors and self._watch(t_next):
-                records_t.append(t_next)
-                records.append(self.record())
+            stopped = bool(self.monitors) and self._watch(t_next)
+            if self._record_fixed(k, n_steps, stopped, records_t, records):
                 return "stopped"
-            if (k + 1) % s.record_every == 0 or k + 1 == n_steps:
-                records_t.append(t_next)
-                records.append(self.record())
         if fast is not None:
             fast.flush()
         return "ok"

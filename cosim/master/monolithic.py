@@ -382,13 +382,9 @@ def run(master: Master, n_steps: int, records_t: list[float], records: list[np.n
             network()
             master._n.accepted += 1
             master._check(t_next)
-            if master.monitors and _watch(master, systems, t_next):
-                records_t.append(t_next)
-                records.append(master.record())
+            stopped = bool(master.monitors) and _watch(master, systems, t_next)
+            if master._record_fixed(k, n_steps, stopped, records_t, records):
                 return "stopped"
-            if (k + 1) % s.record_every == 0 or k + 1 == n_steps:
-                records_t.append(t_next)
-                records.append(master.record())
     finally:
         stats = [system.stats() for system in systems]
         master.extra_stats = {k: sum(st[k] for st in stats) for k in stats[0]} if stats else {}

@@ -102,6 +102,36 @@ def equilibrium(block: Block, n: int, pressure: float) -> np.ndarray:
     return np.concatenate([q0, np.zeros(2 * n)])
 
 
+MODE_FD_STEP = 1e-7
+"""Central-difference step of :func:`modes` [rad, rad/s]: the relative Jacobian error is ~1e-10."""
+
+
+_MODES: dict[tuple[Any, ...], np.ndarray] = {}
+_MODES_KEPT = 256
+"""Most finger blocks whose modes :func:`modes` keeps (a study varies them; each is 4 n numbers)."""
+
+
+def modes(block: Block, pressure: float) -> np.ndarray:
+    """Eigenvalues [1/s], shape ``(4 n,)``, of the finger's linearised dynamics: the Jacobian
+    ``d(xdot)/dx`` of ``block`` (a scene block, see :func:`scene_values`) at its state ``block.x0``
+    under ``pressure`` [Pa] and no tip load, by central differences (about 15 ms for 8 segments;
+    cached per block values, so once per scene and process)."""
+    key = (block.name, block.p0, block.x0, float(pressure))
+    if key not in _MODES:
+        u, p = ca.DM([pressure, *PRESSURE_ONLY]), ca.DM(block.p0)
+        x0 = np.asarray(block.x0, dtype=float)
+        jac = np.empty((x0.size, x0.size))
+        for i in range(x0.size):
+            e = np.zeros(x0.size)
+            e[i] = MODE_FD_STEP
+            plus, minus = block.function(x0 + e, u, p)[0], block.function(x0 - e, u, p)[0]
+            jac[:, i] = (np.asarray(plus) - np.asarray(minus)).reshape(-1) / (2 * MODE_FD_STEP)
+        if len(_MODES) >= _MODES_KEPT:
+            _MODES.clear()
+        _MODES[key] = np.linalg.eigvals(jac)
+    return _MODES[key].copy()
+
+
 def build(ctx: BuildContext, name: str, part: dict[str, Any]) -> None:
     """The finger FMU unit, its fixed pressure input and the tip pose of its mounted coils."""
     pset = ctx.psets[name]

@@ -189,8 +189,8 @@ def build(ctx: BuildContext, name: str, part: dict[str, Any]) -> None:
         if part["fmu_interface"] == "co-simulation":
             unit = FmuCoSimulationUnit(name, path, part["start"], ignore, rename, units)
         else:
-            rtol = float((ctx.scene.master or {}).get("rtol", DEFAULT_RTOL))
-            unit = FmuEventUnit(name, path, part["start"], ignore, rename, units, rtol=rtol)
+            unit = FmuEventUnit(name, path, part["start"], ignore, rename, units)
+            unit.rtol = float((ctx.scene.master or {}).get("rtol", DEFAULT_RTOL))
     except CosimError as exc:
         raise InputError(ctx.src, f"parts.{name}", str(exc)) from None
     ctx.units.append(unit)

@@ -3,8 +3,9 @@
 Radau collocation of degree ``collocation_degree`` with one element per control interval
 (the element end is a collocation point, so the nodes need no variables of their own); the
 model is the assembly's compiled function without the contact law (``Ocp.f_nlp``, exact
-forward derivatives); IPOPT with a limited-memory Hessian.  A failed solve names the most
-violated constraint group at IPOPT's last iterate (:class:`ScheduleInfeasible`).
+first and second derivatives); IPOPT with the exact Hessian where the model carries second
+derivatives (else a limited-memory one).  A failed solve names the most violated constraint
+group at IPOPT's last iterate (:class:`ScheduleInfeasible`).
 """
 
 from __future__ import annotations
@@ -152,7 +153,8 @@ def solve(
 
     opti.set_initial(Xc, _interp(guess, tc))
     opti.set_initial(V, _initial_voltages(guess, grid, vmax))
-    opti.solver("ipopt", {"print_time": False}, _ipopt_options(s, verbose))
+    exact = bool(ocp.info.get("exact_hessian", False))
+    opti.solver("ipopt", {"print_time": False}, _ipopt_options(s, verbose, exact))
     sol, status, iterations, wall = _run(opti, cons)
     return Solution(
         voltages=np.asarray(sol.value(V)).reshape(-1),
@@ -178,26 +180,35 @@ def _initial_voltages(guess: Any, grid: np.ndarray, vmax: float) -> np.ndarray:
     return np.clip(vg, -vmax, vmax)
 
 
-def _ipopt_options(s: dict[str, Any], verbose: bool) -> dict[str, Any]:
-    """IPOPT's options for the schedule settings ``s`` (limited-memory Hessian), with
-    :data:`IPOPT_OPTIONS` merged in."""
+def _ipopt_options(s: dict[str, Any], verbose: bool, exact: bool = False) -> dict[str, Any]:
+    """IPOPT's options for the schedule settings ``s`` (``exact``: the exact Hessian of the
+    Lagrangian, else a limited-memory one), with :data:`IPOPT_OPTIONS` merged in."""
     ipopt: dict[str, Any] = {
         "max_iter": int(s["max_iterations"]),
-        "hessian_approximation": "limited-memory",
         "tol": 1e-6,
-        # acceptable: feasible and the energy settled (L-BFGS converges slowly near the optimum)
-        "acceptable_tol": 1e10,
-        "acceptable_constr_viol_tol": 1e-8,
-        "acceptable_obj_change_tol": 1e-5,
-        "acceptable_iter": 5,
         "print_level": 5 if verbose else 0,
-        "limited_memory_max_history": 30,
-        # monotone (Fiacco-McCormick) barrier: with the adaptive strategy IPOPT cut mu so fast that the
-        # KKT system of the limited-memory Hessian became singular near the optimum of the bundled soft
-        # landing (Error_In_Step_Computation after 33 iterations); monotone converges there (51 iterations)
-        "mu_strategy": "monotone",
         "sb": "yes",
     }
+    if exact:
+        # the exact Hessian with the constraint block always regularised: without it the inertia
+        # correction raised only the Hessian shift (to 1e16) and stopped with Error_In_Step_Computation
+        # on the bundled soft landing; with it: Solve_Succeeded (docs/scheduling.md, "Convergence")
+        ipopt.update({"hessian_approximation": "exact", "perturb_always_cd": "yes"})
+    else:
+        ipopt.update(
+            {
+                "hessian_approximation": "limited-memory",
+                # acceptable: feasible and the energy settled (L-BFGS converges slowly near the optimum)
+                "acceptable_tol": 1e10,
+                "acceptable_constr_viol_tol": 1e-8,
+                "acceptable_obj_change_tol": 1e-5,
+                "acceptable_iter": 5,
+                "limited_memory_max_history": 30,
+                # monotone barrier: with the adaptive strategy the KKT system of the limited-memory
+                # Hessian became singular near the optimum (docs/scheduling.md, "Convergence")
+                "mu_strategy": "monotone",
+            }
+        )
     ipopt.update(IPOPT_OPTIONS)
     return ipopt
 

@@ -6,7 +6,7 @@ scene's connections.  Decision: the coil voltage, piecewise constant on the
 stated grid; states: everything the assembly integrates (finger angles and
 rates, coil current and winding temperature).  Direct collocation (Radau,
 degree ``collocation_degree``, one element per control interval) in CasADi's
-``Opti``, solved by IPOPT with a limited-memory Hessian (:mod:`cosim.schedule.nlp`).
+``Opti``, solved by IPOPT (:mod:`cosim.schedule.nlp`).
 
 Problems (``[schedule] problem``):
 
@@ -233,7 +233,8 @@ def prepare(sc: scene_mod.Scene) -> Ocp:
         f_nlp = compile_model(fn_nlp.name(), fn_nlp, exact=True)
     else:
         f_nlp = f
-    info: dict[str, Any] = {"compile_time": _time.perf_counter() - t0}
+    # the NLP uses IPOPT's exact Hessian where the model carries exact second derivatives
+    info: dict[str, Any] = {"compile_time": _time.perf_counter() - t0, "exact_hessian": f_nlp is not f}
     coil_vals = dict(assembly.parameter_sets[coil].values)
     hold_distance = float(
         coil_vals["contact_radius"] + assembly.parameter_sets[target].values["contact_radius"]

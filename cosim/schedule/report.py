@@ -263,7 +263,12 @@ def to_dataset(out: Outcome) -> xr.Dataset:
             "scene_text": sc.text,
             "settings": json.dumps({k: v for k, v in s.items()}, sort_keys=True),
             "solver": f"IPOPT via CasADi Opti; direct collocation, Radau degree {d}, one element per "
-            "interval; limited-memory Hessian; exact forward derivatives of the compiled model",
+            "interval; "
+            + (
+                "exact Hessian (forward over reverse derivatives of the compiled model)"
+                if ocp.info.get("exact_hessian")
+                else "limited-memory Hessian; finite-difference derivatives of the compiled model"
+            ),
             "solver_status": sol.status,
             "solver_certified": int(sol.certified),
             "iterations": sol.iterations,

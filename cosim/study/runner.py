@@ -257,13 +257,17 @@ def _die_with_parent(parent: int) -> None:
         os._exit(1)
 
 
-def _worker_init(parent: int) -> None:
-    """Pool workers: Ctrl-C is the parent's business; exit when the parent is gone (SIGKILL)."""
+def _worker_init(parent: int, via_server: bool = False) -> None:
+    """Pool workers: Ctrl-C is the parent's business; exit when the parent is gone (SIGKILL).
+
+    ``parent``: the study process.  ``via_server``: the worker was forked by the forkserver (its
+    direct parent, which exits when the study process does), not by the study process itself."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)
-    _die_with_parent(parent)
+    direct = os.getppid() if via_server else parent
+    _die_with_parent(direct)
 
     def watch() -> None:
-        while os.getppid() == parent:
+        while os.getppid() == direct and files.alive(parent):
             time.sleep(0.5)
         os._exit(1)
 
@@ -274,28 +278,80 @@ def _ping() -> int:
     return os.getpid()
 
 
+WORKER_PRELOAD = "cosim.study.worker"
+"""The module a forkserver imports once for all the workers it forks (:mod:`cosim.study.worker`)."""
+
+
+def _forkserver(dask: bool = False) -> multiprocessing.context.BaseContext | None:
+    """Start (once per process) the forkserver that forks the workers with cosim imported and
+    warm (:mod:`cosim.study.worker`; with ``dask``, distributed too); None where the platform has
+    no forkserver (the workers are then spawned and import everything themselves).  The server
+    starts in the background: its imports overlap the base-scene run of :func:`_preflight`."""
+    if "forkserver" not in multiprocessing.get_all_start_methods():
+        return None
+    ctx = multiprocessing.get_context("forkserver")
+    ctx.set_forkserver_preload([WORKER_PRELOAD, *(["distributed"] if dask else [])])
+    from multiprocessing import forkserver
+
+    forkserver.ensure_running()  # no effect if already running (with the preload it started with)
+    return ctx
+
+
 def _serial(specs: list[CaseSpec], handle: Callable[[dict[str, Any]], None]) -> None:
     for spec in specs:
         handle(run_case(spec))
 
 
-def _pool(specs: list[CaseSpec], workers: int, handle: Callable[[dict[str, Any]], None]) -> None:
-    """A spawn-context process pool, one case in flight per worker (so a dead worker's case is known)."""
-    pending = deque(specs)
+def _pool_context() -> tuple[multiprocessing.context.BaseContext, bool]:
+    """How pool workers start, and whether via the forkserver: forked from this process on Linux
+    when it has no other thread (in milliseconds, with everything imported and warm from the
+    preflight; :func:`study` starts the first pool before its progress bar's thread exists),
+    otherwise from the forkserver (one import for all workers) or spawned."""
+    if sys.platform.startswith("linux") and threading.active_count() == 1:
+        return multiprocessing.get_context("fork"), False
+    server = _forkserver()
+    return server or multiprocessing.get_context("spawn"), server is not None
+
+
+def _start_pool(workers: int) -> ProcessPoolExecutor:
+    """A process pool of ``workers`` started workers (so that a case can be blamed for killing one)."""
+    ctx, via_server = _pool_context()
+    ex = ProcessPoolExecutor(
+        workers, mp_context=ctx, initializer=_worker_init, initargs=(os.getpid(), via_server)
+    )
+    try:
+        for ping in [ex.submit(_ping) for _ in range(workers)]:
+            ping.result()
+    except BrokenProcessPool:
+        _stop_pool(ex)
+        raise CosimError(
+            "the worker processes died while starting (spawned workers import the calling "
+            'script: guard the call of cosim.study in a script with `if __name__ == "__main__":`)'
+        ) from None
+    return ex
+
+
+def _stop_pool(ex: ProcessPoolExecutor) -> None:
+    for proc in list(getattr(ex, "_processes", {}).values()):
+        proc.terminate()
+    ex.shutdown(wait=True, cancel_futures=True)
+
+
+def _pool(
+    specs: list[CaseSpec],
+    workers: int,
+    handle: Callable[[dict[str, Any]], None],
+    started: tuple[ProcessPoolExecutor, dict[Future[dict[str, Any]], CaseSpec]] | None = None,
+) -> None:
+    """A process pool (``started``: a pool and the cases already submitted to it; then new pools
+    after a worker died), one case in flight per worker (so a dead worker's case is known)."""
+    busy = {spec.index for spec in started[1].values()} if started else set()
+    pending = deque(spec for spec in specs if spec.index not in busy)
     attempts: dict[int, int] = {}
-    ctx = multiprocessing.get_context("spawn")
-    while pending:
-        ex = ProcessPoolExecutor(workers, mp_context=ctx, initializer=_worker_init, initargs=(os.getpid(),))
-        running: dict[Future[dict[str, Any]], CaseSpec] = {}
+    while pending or started:
+        ex, running = started or (_start_pool(workers), {})
+        started = None
         try:
-            try:  # the workers must start before a case can be blamed for killing one
-                for ping in [ex.submit(_ping) for _ in range(workers)]:
-                    ping.result()
-            except BrokenProcessPool:
-                raise CosimError(
-                    "the worker processes died while starting (spawned workers import the calling "
-                    'script: guard the call of cosim.study in a script with `if __name__ == "__main__":`)'
-                ) from None
             while pending or running:
                 while pending and len(running) < workers:
                     spec = pending.popleft()
@@ -325,9 +381,27 @@ def _pool(specs: list[CaseSpec], workers: int, handle: Callable[[dict[str, Any]]
                     running.clear()
                     break
         finally:
-            for proc in list(getattr(ex, "_processes", {}).values()):
-                proc.terminate()
-            ex.shutdown(wait=True, cancel_futures=True)
+            _stop_pool(ex)
+
+
+def local_cluster(workers: int) -> Any:
+    """A Dask ``LocalCluster`` on 127.0.0.1 of ``workers`` single-threaded worker processes, forked
+    from the forkserver with cosim imported and warm (:mod:`cosim.study.worker`) where the platform
+    has one; what ``scheduler="local"`` starts for one study.  Pass ``distributed.Client(cluster)``
+    as ``scheduler`` to run several studies on one cluster without starting it each time."""
+    import dask
+    from distributed import LocalCluster
+
+    method = "forkserver" if _forkserver(dask=True) is not None else "spawn"
+    with dask.config.set({"distributed.worker.multiprocessing-method": method}):
+        return LocalCluster(
+            n_workers=workers,
+            threads_per_worker=1,
+            processes=True,
+            host="127.0.0.1",
+            dashboard_address=None,
+            silence_logs=logging.ERROR,
+        )
 
 
 def _dask(
@@ -339,18 +413,11 @@ def _dask(
     state: dict[str, Any],
 ) -> None:
     """Cases as Dask tasks; ``state["workers"]`` is set to the number of workers of the cluster."""
-    from distributed import Client, LocalCluster, as_completed
+    from distributed import Client, as_completed
 
     cluster = None
     if scheduler == "local":
-        cluster = LocalCluster(
-            n_workers=workers,
-            threads_per_worker=1,
-            processes=True,
-            host="127.0.0.1",
-            dashboard_address=None,
-            silence_logs=logging.ERROR,
-        )
+        cluster = local_cluster(workers)
         client = Client(cluster)
     elif isinstance(scheduler, str):
         try:
@@ -413,6 +480,8 @@ def _study(st: Study, out: Path, workers: int | None, scheduler: Any, progress: 
     """:func:`study` once the store is locked."""
     from tqdm import tqdm
 
+    if scheduler == "local":
+        _forkserver(dask=True)  # its imports overlap the preflight
     meta = _preflight(st)
     journal = store.Journal(out, st.fingerprint)
     records = store.records_from_file(out, st) if out.exists() else {}
@@ -445,7 +514,6 @@ def _study(st: Study, out: Path, workers: int | None, scheduler: Any, progress: 
         state["last"] = time.perf_counter()
         return ds
 
-    snapshot()
     specs = [
         CaseSpec(
             i,
@@ -461,7 +529,21 @@ def _study(st: Study, out: Path, workers: int | None, scheduler: Any, progress: 
     ]
     statuses = ("ok", "failed", "stopped", "inaccurate", "error")
     counts = {s: sum(r["status"] == s for r in records.values()) for s in statuses}
-    bar = tqdm(
+    pool = None
+    if specs and executor == "process pool":  # forked before any thread; first cases run meanwhile
+        ex = _start_pool(n_workers)
+        pool = (ex, {ex.submit(run_case, spec): spec for spec in specs[:n_workers]})
+    try:
+        snapshot()
+    except BaseException:
+        if pool:
+            _stop_pool(pool[0])
+        raise
+
+    class Bar(tqdm):
+        monitor_interval = 0  # no tqdm monitor thread, which outlives the bar: later pools fork too
+
+    bar = Bar(
         total=len(st.cases),
         initial=resumed,
         unit="case",
@@ -490,7 +572,7 @@ def _study(st: Study, out: Path, workers: int | None, scheduler: Any, progress: 
         elif n_workers == 1:
             _serial(specs, handle)
         else:
-            _pool(specs, n_workers, handle)
+            _pool(specs, n_workers, handle, pool)
     finally:
         bar.close()
         ds = snapshot()

@@ -56,6 +56,11 @@ _SET_MAX_HNIL.argtypes = [ctypes.c_void_p, ctypes.c_int]
 _SET_MAX_HNIL.restype = ctypes.c_int
 
 
+def set_stop_time(cvode_mem: Any, t_stop: float) -> None:
+    """``CVodeSetStopTime``: CVODE does not step past ``t_stop`` [s] (reached, it returns there)."""
+    _SET_STOP_TIME(cvode_mem, t_stop)
+
+
 def quiet(solver: CVodeSolver) -> None:
     """Keep only FMPy's error handler on ``solver`` (it stores the message in ``error_info``, which the
     unit's error reports) and no ``t + h = t`` warnings: SUNDIALS' default handler prints every failure

@@ -22,7 +22,7 @@ from fmpy import read_model_description
 
 from cosim.errors import CosimError
 from cosim.units.fmi_vars import PortIO, check_features, port_variables, unit_of
-from cosim.units.protocol import Unit, group_ports
+from cosim.units.protocol import Unit, UnitStats, group_ports
 from cosim.units.unpack import unpacked
 
 INTERFACES = ("co-simulation", "model-exchange")
@@ -105,6 +105,35 @@ class FmuUnitBase(Unit):
         self._in_io: PortIO | None = None
         self._out_io: PortIO | None = None
         self.t = 0.0
+        self._configure()
+
+    def _configure(self) -> None:
+        """What an adapter sets up after the shared constructor (interface capabilities)."""
+
+    def _start(self, cls: Any, t0: float) -> Any:
+        """Instantiate the FMU with FMPy's class ``cls`` and initialise it at ``t0``.
+
+        Releases a previous instance, resets the statistics, sets the start values and the current
+        inputs in initialisation mode and leaves the FMU after ``exitInitializationMode``."""
+        self.close()
+        self.stats = UnitStats()
+        fmu = cls(
+            guid=self.md.guid,
+            unzipDirectory=self.unzipdir,
+            modelIdentifier=self.impl.modelIdentifier,
+            instanceName=self.name,
+        )
+        fmu.instantiate()
+        self.t = t0
+        self._bind(fmu)
+        if self.fmi_version == "2.0":
+            fmu.setupExperiment(startTime=t0)
+            fmu.enterInitializationMode()
+        else:
+            fmu.enterInitializationMode(startTime=t0)
+        self._write_inputs()
+        fmu.exitInitializationMode()
+        return fmu
 
     def _declared_units(self, units: dict[str, str], ports: list[Any]) -> dict[str, str]:
         """Each port variable's unit: the FMU's, or for a variable without one the scene's ``units``."""

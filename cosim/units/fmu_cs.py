@@ -31,7 +31,6 @@ from __future__ import annotations
 
 import ctypes
 from collections.abc import Callable
-from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -40,7 +39,6 @@ from fmpy.fmi3 import FMU3Slave
 
 from cosim.errors import SimulationError
 from cosim.units.fmu_base import FmuUnitBase
-from cosim.units.protocol import UnitStats
 
 MAX_EARLY_RETURNS = 1000
 """Repeated doStep calls after early returns within one macro step before the step fails."""
@@ -52,16 +50,8 @@ class FmuCoSimulationUnit(FmuUnitBase):
 
     interface = "co-simulation"
 
-    def __init__(
-        self,
-        name: str,
-        fmu_path: Path | str,
-        parameters: dict[str, float] | None = None,
-        ignore: tuple[str, ...] = (),
-        rename: dict[str, str] | None = None,
-        units: dict[str, str] | None = None,
-    ) -> None:
-        super().__init__(name, fmu_path, parameters, ignore, rename, units)
+    def _configure(self) -> None:
+        """Variable communication steps, the doStep buffers."""
         self.variable_step = self.fmi_version == "3.0" or bool(
             getattr(self.impl, "canHandleVariableCommunicationStepSize", True)
         )
@@ -73,25 +63,7 @@ class FmuCoSimulationUnit(FmuUnitBase):
         self._refs = tuple(ctypes.byref(x) for x in (self._event, self._terminate, self._early, self._last))
 
     def initialize(self, t0: float) -> None:
-        self.close()
-        self.stats = UnitStats()
-        cls = FMU2Slave if self.fmi_version == "2.0" else FMU3Slave
-        fmu = cls(
-            guid=self.md.guid,
-            unzipDirectory=self.unzipdir,
-            modelIdentifier=self.impl.modelIdentifier,
-            instanceName=self.name,
-        )
-        fmu.instantiate()
-        self.t = t0
-        self._bind(fmu)
-        if isinstance(fmu, FMU2Slave):
-            fmu.setupExperiment(startTime=t0)
-            fmu.enterInitializationMode()
-        else:
-            fmu.enterInitializationMode(startTime=t0)
-        self._write_inputs()
-        fmu.exitInitializationMode()
+        fmu = self._start(FMU2Slave if self.fmi_version == "2.0" else FMU3Slave, t0)
         self._comp = fmu.component
         self._do_step = fmu.dll.fmi2DoStep if self.fmi_version == "2.0" else fmu.dll.fmi3DoStep
 

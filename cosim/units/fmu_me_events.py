@@ -7,8 +7,9 @@ three kinds of FMI events the way the standard prescribes:
 * **state events**: the FMU's event indicators are CVODE's root functions; CVODE stops at a
   sign change, located to its root-finding tolerance;
 * **time events**: the next event time the FMU announces ends the integration interval there;
-* **step events**: ``completedIntegratorStep`` after each integration interval (when the FMU
-  does not declare it unneeded) may ask for an event.
+* **step events**: ``completedIntegratorStep`` after every internal CVODE step (when the FMU
+  does not declare it unneeded; CVODE then runs in its one-step mode up to the interval's end)
+  may ask for an event, handled at that step's end.
 
 At an event the FMU enters event mode, the discrete states are iterated to a fixed point
 (``fmi2NewDiscreteStates`` / ``fmi3UpdateDiscreteStates``, at most
@@ -27,19 +28,20 @@ project's own CasADi FMUs have no events and use the faster
 
 from __future__ import annotations
 
+import ctypes
 import math
-from pathlib import Path
 from typing import Any
 
 import numpy as np
 from fmpy.fmi2 import FMU2Model
 from fmpy.fmi3 import FMU3Model
 from fmpy.sundials import CVodeSolver
+from fmpy.sundials import cvode as _cv
 
 from cosim.errors import SimulationError
+from cosim.units.fast_cvode import set_stop_time
 from cosim.units.fmi_vars import PortIO
 from cosim.units.fmu_base import FmuUnitBase
-from cosim.units.protocol import UnitStats
 
 MAX_EVENT_ITERATIONS = 100
 """Rounds of the discrete-state fixed-point iteration at one event before the step fails."""
@@ -48,6 +50,36 @@ MAX_EVENTS_PER_STEP = 10000
 TIME_TOLERANCE = 1e-12
 """Relative tolerance [1] under which an event time and a communication point coincide."""
 DEFAULT_RTOL = 1e-6
+DEFAULT_MAX_STEPS = 20000
+
+
+_CV_ONE_STEP = 2  # cvode.h: CVode's itask for one internal step (FMPy defines CV_NORMAL only)
+_CV_TSTOP_RETURN = 1  # cvode.h: CVode reached the stop time
+
+
+class _OneStepCVode(CVodeSolver):
+    """FMPy's CVODE with a one-step mode, so that ``completedIntegratorStep`` follows every internal step."""
+
+    def step_by_step(self, t: float, t_next: float, completed: Any) -> tuple[str, float]:
+        """Integrate from ``t`` towards ``t_next`` one internal step at a time, calling ``completed()``
+        (``completedIntegratorStep``: true for a step event) at each step's end with the FMU's time and
+        states there.  Returns why it stopped (``"end"``, ``"state"`` or ``"step"``) and the time reached."""
+        self.get_x(self.px, self.nx)
+        set_stop_time(self.cvode_mem, t_next)  # never past the interval
+        tret = _cv.sunrealtype(0.0)
+        while True:
+            flag = _cv.CVode(self.cvode_mem, t_next, self.x, ctypes.byref(tret), _CV_ONE_STEP)
+            if flag < 0:
+                code, func, _file, msg = self.error_info or (flag, "CVode", "", "")
+                raise RuntimeError(f"CVode error (code {code}) in {func}: {msg}")
+            self.set_time(tret.value)
+            self.set_x(self.px, self.nx)
+            if flag == _cv.CV_ROOT_RETURN:
+                return "state", tret.value
+            if completed():
+                return "step", tret.value
+            if flag == _CV_TSTOP_RETURN or tret.value >= t_next:
+                return "end", tret.value
 
 
 class _NoInput:
@@ -62,23 +94,16 @@ class FmuEventUnit(FmuUnitBase):
 
     interface = "model-exchange"
 
-    def __init__(
-        self,
-        name: str,
-        fmu_path: Path | str,
-        parameters: dict[str, float] | None = None,
-        ignore: tuple[str, ...] = (),
-        rename: dict[str, str] | None = None,
-        units: dict[str, str] | None = None,
-        rtol: float = DEFAULT_RTOL,
-        max_steps: int = 20000,
-    ) -> None:
-        super().__init__(name, fmu_path, parameters, ignore, rename, units)
+    rtol: float = DEFAULT_RTOL
+    """CVODE's relative tolerance [1] (set before :meth:`initialize`)."""
+    max_steps: int = DEFAULT_MAX_STEPS
+    """CVODE steps per integration interval at most (set before :meth:`initialize`)."""
+
+    def _configure(self) -> None:
+        """State and event-indicator counts, the solver slot."""
         self.nx = int(self.md.numberOfContinuousStates)
         self.nz = int(self.md.numberOfEventIndicators)
         self.needs_step_event = bool(getattr(self.impl, "needsCompletedIntegratorStep", True))
-        self.rtol = rtol
-        self.max_steps = max_steps
         self.solver: CVodeSolver | None = None
         self._next_event = math.inf
         self._cont_io: PortIO | None = None
@@ -88,34 +113,17 @@ class FmuEventUnit(FmuUnitBase):
     # ------------------------------------------------------------------ set-up
 
     def initialize(self, t0: float) -> None:
-        self.close()
-        self.stats = UnitStats()
         self.event_count = 0
         v2 = self.fmi_version == "2.0"
-        fmu: Any = (FMU2Model if v2 else FMU3Model)(
-            guid=self.md.guid,
-            unzipDirectory=self.unzipdir,
-            modelIdentifier=self.impl.modelIdentifier,
-            instanceName=self.name,
-        )
-        fmu.instantiate()
-        self.t = t0
-        self._bind(fmu)
+        fmu = self._start(FMU2Model if v2 else FMU3Model, t0)
         cont = [v for v, d in zip(self._in_vars, self.discrete_inputs, strict=True) if not d]
         self._cont_io = PortIO(fmu, cont, self.fmi_version, self.name)
         self._cont_idx = np.flatnonzero(~self.discrete_inputs)
-        if v2:
-            fmu.setupExperiment(startTime=t0)
-            fmu.enterInitializationMode()
-        else:
-            fmu.enterInitializationMode(startTime=t0)
-        self._write_inputs()
-        fmu.exitInitializationMode()
         self._iterate_events(t0)
         fmu.enterContinuousTimeMode()
         self.solver = None
         if self.nx or self.nz:
-            self.solver = CVodeSolver(
+            self.solver = (_OneStepCVode if self.nx and self.needs_step_event else CVodeSolver)(
                 nx=self.nx,
                 nz=self.nz,
                 get_x=fmu.getContinuousStates,
@@ -205,23 +213,32 @@ class FmuEventUnit(FmuUnitBase):
         t_next, time_event = t_end, False
         if self._next_event <= t_end + tol:
             t_next, time_event = max(min(self._next_event, t_end), tc), True
-        if self.solver is not None and t_next > tc:
+        step_event = False
+        if isinstance(self.solver, _OneStepCVode) and t_next > tc:
+            why, tr = self.solver.step_by_step(tc, t_next, lambda: self._completed(fmu))
+            state_event, step_event = why == "state", why == "step"
+            self.stats.integrator_steps += 1
+        elif self.solver is not None and t_next > tc:
             state_event, _, tr = self.solver.step(tc, t_next)
             self.stats.integrator_steps += 1
         else:
             state_event, tr = False, t_next
         fmu.setTime(tr)
-        step_event = False
-        if self.needs_step_event:
-            step_event, terminate = fmu.completedIntegratorStep()
-            if terminate:
-                raise SimulationError(self.name, "<fmu>", tr, "the FMU requested termination")
+        if self.needs_step_event and not isinstance(self.solver, _OneStepCVode):
+            step_event = self._completed(fmu)
         time_event = time_event and tr >= t_next - tol
         if state_event or time_event or step_event:
             self._event(tr)
             if self.solver is not None:
                 self.solver.reset(tr)  # re-initialise CVODE from the FMU's states
         return t_end if abs(tr - t_end) <= tol else tr
+
+    def _completed(self, tr_of: Any) -> bool:
+        """``completedIntegratorStep``: whether the FMU asks for a step event (termination is an error)."""
+        step_event, terminate = tr_of.completedIntegratorStep()
+        if terminate:
+            raise SimulationError(self.name, "<fmu>", self.t, "the FMU requested termination")
+        return bool(step_event)
 
     def _check_states(self, t: float) -> None:
         if not self.nx:

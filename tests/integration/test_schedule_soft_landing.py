@@ -38,6 +38,16 @@ def test_prediction_meets_every_constraint(landing):
     assert float(ds["collocation_gap_error"]) < 0.2 * s["gap_tolerance"]  # 20 µm
 
 
+def test_the_bundled_example_solves_to_a_certified_optimum(landing):
+    """IPOPT (exact Hessian) reports the KKT conditions met to its tolerance in every solve,
+    refinements included, so `cosim schedule guidance_soft_landing` exits 0 without a flag."""
+    ds, _, _ = landing
+    assert ds.attrs["solver_status"] == "Solve_Succeeded"
+    assert int(ds.attrs["solver_certified"]) == 1
+    assert all(status == "Solve_Succeeded" for status, _, _ in json.loads(ds.attrs["solves"]))
+    assert "exact Hessian" in ds.attrs["solver"]
+
+
 def test_energy_is_below_the_constant_current_baselines(landing):
     """'same_arrival' is the constant current (ideal driver) that reaches the target exactly at the
     arrival time -- the same motion -- and lands at several times the speed bound; 'paper' is 0.41 A."""

@@ -21,6 +21,7 @@ import cosim
 from cosim import cli
 from cosim.assembly import results
 from cosim.config import params
+from cosim.study import runner
 from cosim.study.runner import study
 from cosim.study.store import summary
 
@@ -141,6 +142,23 @@ def test_dask_local_cluster_gives_identical_results(serial: xr.Dataset, grid_fil
     ds = study(grid_file, out=grid_file.with_name("dask.h5"), workers=2, scheduler="local", progress=False)
     assert ds.attrs["session_executor"] == "dask"
     _same(serial, ds)
+
+
+def _preloaded() -> bool:
+    return "cosim.study.worker" in sys.modules and "cosim.api" in sys.modules
+
+
+def test_studies_on_one_running_cluster_start_warm_and_agree(serial: xr.Dataset, grid_file: Path) -> None:
+    """Two studies on one LocalCluster (``scheduler=Client``): its workers come from the forkserver
+    with cosim already imported (before any case), and both give the serial results."""
+    distributed = pytest.importorskip("distributed")
+    with runner.local_cluster(2) as cluster, distributed.Client(cluster) as client:
+        warm = client.run(_preloaded)
+        assert len(warm) == 2 and all(warm.values()), warm
+        for name in ("cluster-a.h5", "cluster-b.h5"):
+            ds = study(grid_file, out=grid_file.with_name(name), scheduler=client, progress=False)
+            assert ds.attrs["session_executor"] == "dask" and ds.attrs["session_workers"] == 2
+            _same(serial, ds)
 
 
 def _group_alive(pgid: int) -> bool:
