@@ -293,6 +293,7 @@ def _forkserver(dask: bool = False) -> multiprocessing.context.BaseContext | Non
     ctx.set_forkserver_preload([WORKER_PRELOAD, *(["distributed"] if dask else [])])
     from multiprocessing import forkserver
 
+    os.environ["COSIM_FORKSERVER_PARENT"] = str(os.getpid())  # cosim.study.worker.FORKSERVER_PARENT
     forkserver.ensure_running()  # no effect if already running (with the preload it started with)
     return ctx
 
@@ -401,6 +402,7 @@ def local_cluster(workers: int) -> Any:
             host="127.0.0.1",
             dashboard_address=None,
             silence_logs=logging.ERROR,
+            preload=[WORKER_PRELOAD],  # its dask_setup: the workers die with their parent
         )
 
 

@@ -9,6 +9,8 @@ efficiency).  Importing this module has one side effect: :func:`warm_up`.
 
 from __future__ import annotations
 
+import os
+
 import numpy as np
 import xarray as xr
 
@@ -23,6 +25,19 @@ def warm_up() -> None:
     float(ds["x"].max())
 
 
+def dask_setup(worker: object) -> None:
+    """Dask's preload hook (:func:`~cosim.study.runner.local_cluster` passes this module as the workers'
+    ``preload``): the worker process dies the moment the process that started it does (the forkserver,
+    which exits with the study, or the study itself), like the pool's workers."""
+    runner._die_with_parent(os.getppid())
+
+
+FORKSERVER_PARENT = "COSIM_FORKSERVER_PARENT"
+"""Environment variable: the pid of the study process that started the forkserver (set by
+:func:`cosim.study.runner._forkserver`)."""
+
+if os.environ.get(FORKSERVER_PARENT) == str(os.getppid()):  # the forkserver (or a spawned worker)
+    runner._die_with_parent(os.getppid())  # it goes with the study, and its workers with it
 warm_up()
 
-__all__ = ["runner", "warm_up"]
+__all__ = ["dask_setup", "runner", "warm_up"]

@@ -450,3 +450,50 @@ def test_pool_workers_exit_within_a_second_of_their_parent(tmp_path: Path) -> No
             if not _gone(pid):
                 os.kill(pid, signal.SIGKILL)
     assert elapsed < 1.0, f"the worker still ran {elapsed:.2f} s after its parent was killed"
+
+
+CLUSTER_HOLDER = """
+import os, sys, time
+from distributed import Client
+from cosim.study import runner
+
+if __name__ == "__main__":
+    cluster = runner.local_cluster(1)
+    client = Client(cluster)
+    pids = list(client.run(os.getpid).values())
+    busy = client.submit(sum, range(10**11))  # a long call that holds the worker's GIL
+    time.sleep(1.0)
+    for pid in pids:
+        open(os.path.join(sys.argv[1], str(pid)), "w").close()
+    time.sleep(600)
+"""
+
+
+def test_dask_workers_exit_within_a_second_of_their_study(tmp_path: Path) -> None:
+    """A LocalCluster a study starts (``runner.local_cluster``): its worker process, busy in a long
+    GIL-holding call, dies with the study process (its ``dask_setup`` preload asks for the
+    parent-death signal) instead of running on until Dask notices."""
+    script, folder = tmp_path / "cluster_holder.py", tmp_path / "pids"
+    script.write_text(CLUSTER_HOLDER)
+    folder.mkdir()
+    parent = subprocess.Popen([sys.executable, str(script), str(folder)], stderr=subprocess.DEVNULL)
+    pids: list[int] = []
+    try:
+        deadline = time.monotonic() + 120
+        while not pids:
+            assert parent.poll() is None and time.monotonic() < deadline
+            pids = [int(p.name) for p in folder.iterdir()]
+            time.sleep(0.05)
+        assert not _gone(pids[0])
+        parent.kill()
+        parent.wait()
+        t0 = time.monotonic()
+        while not _gone(pids[0]) and time.monotonic() - t0 < 5:
+            time.sleep(0.02)
+        elapsed = time.monotonic() - t0
+    finally:
+        parent.kill()
+        for pid in pids:
+            if not _gone(pid):
+                os.kill(pid, signal.SIGKILL)
+    assert elapsed < 1.0, f"the Dask worker still ran {elapsed:.2f} s after its study process was killed"
