@@ -423,12 +423,13 @@ def _gone(pid: int) -> bool:
     return state in ("Z", "X")  # a zombie has exited; only its entry waits to be reaped
 
 
-def test_pool_workers_exit_within_a_second_of_their_parent(tmp_path: Path) -> None:
-    """Before: 8-40 s.  The worker is inside a long GIL-holding call when its parent is killed."""
+def _worker_lifetime_after_kill(tmp_path: Path, holder: str) -> float:
+    """Run ``holder`` (it writes its worker's pid into the folder it is given, with the worker busy),
+    SIGKILL it and return how long [s] the worker outlives it (5 s at most)."""
     script, folder = tmp_path / "holder.py", tmp_path / "pids"
-    script.write_text(HOLDER)
+    script.write_text(holder)
     folder.mkdir()
-    parent = subprocess.Popen([sys.executable, str(script), str(folder)])
+    parent = subprocess.Popen([sys.executable, str(script), str(folder)], stderr=subprocess.DEVNULL)
     pids: list[int] = []
     try:
         deadline = time.monotonic() + 120
@@ -436,19 +437,24 @@ def test_pool_workers_exit_within_a_second_of_their_parent(tmp_path: Path) -> No
             assert parent.poll() is None and time.monotonic() < deadline
             pids = [int(p.name) for p in folder.iterdir()]
             time.sleep(0.05)
-        time.sleep(0.3)  # well inside sum()
+        time.sleep(0.3)  # well inside the busy call
         assert not _gone(pids[0])
         parent.kill()
         parent.wait()
         t0 = time.monotonic()
         while not _gone(pids[0]) and time.monotonic() - t0 < 5:
             time.sleep(0.02)
-        elapsed = time.monotonic() - t0
+        return time.monotonic() - t0
     finally:
         parent.kill()
         for pid in pids:
             if not _gone(pid):
                 os.kill(pid, signal.SIGKILL)
+
+
+def test_pool_workers_exit_within_a_second_of_their_parent(tmp_path: Path) -> None:
+    """Before: 8-40 s.  The worker is inside a long GIL-holding call when its parent is killed."""
+    elapsed = _worker_lifetime_after_kill(tmp_path, HOLDER)
     assert elapsed < 1.0, f"the worker still ran {elapsed:.2f} s after its parent was killed"
 
 
@@ -472,28 +478,6 @@ if __name__ == "__main__":
 def test_dask_workers_exit_within_a_second_of_their_study(tmp_path: Path) -> None:
     """A LocalCluster a study starts (``runner.local_cluster``): its worker process, busy in a long
     GIL-holding call, dies with the study process (its ``dask_setup`` preload asks for the
-    parent-death signal) instead of running on until Dask notices."""
-    script, folder = tmp_path / "cluster_holder.py", tmp_path / "pids"
-    script.write_text(CLUSTER_HOLDER)
-    folder.mkdir()
-    parent = subprocess.Popen([sys.executable, str(script), str(folder)], stderr=subprocess.DEVNULL)
-    pids: list[int] = []
-    try:
-        deadline = time.monotonic() + 120
-        while not pids:
-            assert parent.poll() is None and time.monotonic() < deadline
-            pids = [int(p.name) for p in folder.iterdir()]
-            time.sleep(0.05)
-        assert not _gone(pids[0])
-        parent.kill()
-        parent.wait()
-        t0 = time.monotonic()
-        while not _gone(pids[0]) and time.monotonic() - t0 < 5:
-            time.sleep(0.02)
-        elapsed = time.monotonic() - t0
-    finally:
-        parent.kill()
-        for pid in pids:
-            if not _gone(pid):
-                os.kill(pid, signal.SIGKILL)
+    parent-death signal) instead of running on until Dask notices (before: 5 s and more)."""
+    elapsed = _worker_lifetime_after_kill(tmp_path, CLUSTER_HOLDER)
     assert elapsed < 1.0, f"the Dask worker still ran {elapsed:.2f} s after its study process was killed"
