@@ -12,7 +12,11 @@
    and the monolithic algorithm; the exponent ``p`` of ``cost ∝ N^p`` (least squares, N = 1..8).
 3. **Finger right-hand side**: ``fmi3SetContinuousStates`` + ``fmi3GetContinuousStateDerivatives``
    of the 8-segment finger FMU built from the recursive formulation and from the former one (built
-   once into the FMU cache), beside the cost of one ctypes call [µs], and their generated C.
+   once into the FMU cache), and the recursive one compiled as CasADi compiles it (no optimisation
+   level: the FMUs before ``BUILD_FORMAT`` 4, built into a temporary directory), beside the cost of
+   one ctypes call [µs], and their generated C; timed from Python (ctypes, as the master calls it)
+   and from C (``fmu_rhs_harness.c``, compiled here with gcc: the FMU's own cost).  The default's
+   row in table 1 has the same "before" beside it: the default run on FMUs compiled that way.
 
 Wall times are best of ``--repeat``, the repeats of one table interleaved.  Writes
 ``results_performance.md`` and the README block between ``<!-- performance:begin -->`` and
@@ -26,6 +30,7 @@ Usage::
 from __future__ import annotations
 
 import argparse
+import contextlib
 import copy
 import ctypes
 import dataclasses
@@ -33,17 +38,21 @@ import datetime
 import os
 import platform
 import re
+import shutil
+import subprocess
 import tempfile
 import time
 import tomllib
 import zipfile
+from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
 import bench_guidance as bg
+import fmpy
 import numpy as np
 
-from cosim.assembly import builder
+from cosim.assembly import builder, fmu_fixes
 from cosim.config import scene as scene_mod
 from cosim.master import Master, MasterSettings
 from cosim.verification import reference
@@ -57,6 +66,27 @@ REF_RTOL = 1e-10
 NO_SAMPLES = (
     {"error_samples": 0} if "error_samples" in {f.name for f in dataclasses.fields(MasterSettings)} else {}
 )
+
+
+UNOPTIMISED = "cosim default, FMUs compiled as CasADi does (`-O0`, before)"
+
+
+@contextlib.contextmanager
+def unoptimised_builds(directory: str) -> Iterator[None]:
+    """FMU builds into ``directory`` as CasADi compiles them (no optimisation level, no pragma:
+    ``fmu_fixes`` step 4 undone), for the side-by-side "before"."""
+    saved = os.environ.get("COSIM_FMU_DIR"), fmu_fixes.COMPILER_FLAGS, fmu_fixes.patch_model_code
+    os.environ["COSIM_FMU_DIR"] = directory
+    fmu_fixes.COMPILER_FLAGS = ("-O0",)
+    fmu_fixes.patch_model_code = lambda path, name: None  # type: ignore[assignment]
+    try:
+        yield
+    finally:
+        if saved[0] is None:
+            os.environ.pop("COSIM_FMU_DIR", None)
+        else:
+            os.environ["COSIM_FMU_DIR"] = saved[0]
+        fmu_fixes.COMPILER_FLAGS, fmu_fixes.patch_model_code = saved[1], saved[2]  # type: ignore[assignment]
 
 
 def _tip_error(tip: np.ndarray, ref_tip: np.ndarray) -> float:
@@ -74,6 +104,7 @@ def guidance(repeat: int) -> tuple[str, dict[str, float]]:
     base = dataclasses.replace(s.settings)
     variants = {
         "cosim default: `auto` = monolithic": dict(algorithm="auto"),
+        UNOPTIMISED: dict(algorithm="auto"),
         "Gauss-Seidel, hold (the former default)": dict(algorithm="gauss-seidel", extrapolation=0),
         "Gauss-Seidel, extrapolation 2, CVODE restarted every step": dict(
             algorithm="gauss-seidel", extrapolation=2, cvode_history=False
@@ -82,16 +113,19 @@ def guidance(repeat: int) -> tuple[str, dict[str, float]]:
     }
     tmp = tempfile.mkdtemp(prefix="bench-perf-")
     fmus = bg.plain_fmus(s, tmp)
+    unoptimised = tempfile.mkdtemp(prefix="bench-perf-O0-")
     casadi = bg.make_reference(s, s.rtol, s.rtol)
     runs: dict[str, list[bg.RunResult]] = {
         k: [] for k in [*variants, "plain FMPy loop (Gauss-Seidel, hold)", "CasADi `cvodes`, monolithic"]
     }
     for _ in range(repeat):
         for label, kw in variants.items():
-            s.assembly = builder.assemble(s.scene, stop_time=0.6)
+            with unoptimised_builds(unoptimised) if label == UNOPTIMISED else contextlib.nullcontext():
+                s.assembly = builder.assemble(s.scene, stop_time=0.6)
             runs[label].append(bg.run_master(s, dataclasses.replace(base, **kw, **NO_SAMPLES)))
         runs["plain FMPy loop (Gauss-Seidel, hold)"].append(bg.run_plain(s, fmus))
         runs["CasADi `cvodes`, monolithic"].append(bg.run_reference(s, casadi))
+    shutil.rmtree(unoptimised, ignore_errors=True)
     best = {k: min(v, key=lambda r: r.wall) for k, v in runs.items()}
     casadi_wall = best["CasADi `cvodes`, monolithic"].wall
     n = s.n_steps
@@ -110,6 +144,7 @@ def guidance(repeat: int) -> tuple[str, dict[str, float]]:
     figures = {
         "mono_wall": mono.wall,
         "mono_over_casadi": mono.wall / casadi_wall,
+        "unoptimised_over_casadi": best[UNOPTIMISED].wall / casadi_wall,
         "gs_over_mono": gs.wall / mono.wall,
         "mono_tip_error": _tip_error(mono.tip, ref_tip),
         "ref_contact_ms": ref_ct * 1e3,
@@ -233,8 +268,36 @@ def _rhs_us(unit: Any, calls: int) -> tuple[float, float]:
     return (t1 - t0) / calls * 1e6, (t2 - t1) / calls * 1e6
 
 
+def _harness(directory: str) -> str:
+    """``fmu_rhs_harness.c`` compiled into ``directory`` ("" without gcc or if it fails)."""
+    gcc = shutil.which("gcc")
+    exe = os.path.join(directory, "fmu_rhs_harness")
+    include = Path(fmpy.__file__).resolve().parent / "c-code"
+    cmd = [str(gcc), "-O2", f"-I{include}", str(HERE / "fmu_rhs_harness.c"), "-o", exe, "-ldl", "-lm"]
+    if gcc is None or subprocess.run(cmd, capture_output=True).returncode != 0:
+        return ""
+    return exe
+
+
+def _rhs_us_c(harness: str, unit: Any, calls: int, repeat: int) -> float:
+    """µs per rhs of ``unit``'s binary timed by the C harness (best of ``repeat``; nan without it)."""
+    lib = (
+        Path(unit.unzipdir)
+        / "binaries"
+        / fmpy.platform_tuple
+        / (unit.md.modelExchange.modelIdentifier + fmpy.sharedLibraryExtension)
+    )
+    if not harness or not lib.is_file():
+        return float("nan")
+    run = subprocess.run(
+        [harness, str(lib), str(unit.nx), str(calls), str(repeat)], capture_output=True, text=True
+    )
+    return float(run.stdout.split()[0]) if run.returncode == 0 else float("nan")
+
+
 def finger_rhs(repeat: int, calls: int = 5000) -> tuple[str, dict[str, float]]:
-    """Goal 3: the finger FMU (8 segments) built from the recursive and from the former formulation."""
+    """Goal 3: the finger FMU (8 segments) built from the recursive and from the former formulation,
+    and the recursive one compiled as CasADi does (:func:`unoptimised_builds`)."""
     from cosim_models import finger as finger_model
 
     from cosim.assembly import build
@@ -248,8 +311,14 @@ def finger_rhs(repeat: int, calls: int = 5000) -> tuple[str, dict[str, float]]:
         new, function=finger_model.reference_function(n), options={**new.options, "formulation": "reference"}
     )
     units, sizes = {}, {}
-    for label, blk in (("recursive (articulated body)", new), ("former (M(q) expanded, LDL)", old)):
-        path = build.build(blk).path
+    unoptimised = tempfile.mkdtemp(prefix="bench-perf-O0-")
+    for label, blk in (
+        ("recursive (articulated body)", new),
+        ("recursive, compiled as CasADi does (`-O0`, before)", new),
+        ("former (M(q) expanded, LDL)", old),
+    ):
+        with unoptimised_builds(unoptimised) if "-O0" in label else contextlib.nullcontext():
+            path = build.build(blk).path
         with zipfile.ZipFile(path) as z:
             sizes[label] = sum(i.file_size for i in z.infolist() if i.filename.endswith(".c")) / 1e6
         u = FmuModelExchangeUnit(
@@ -258,19 +327,30 @@ def finger_rhs(repeat: int, calls: int = 5000) -> tuple[str, dict[str, float]]:
         u.initialize(0.0)
         units[label] = u
     best: dict[str, float] = {}
+    in_c: dict[str, float] = {}
     floor = np.inf
+    harness_dir = tempfile.mkdtemp(prefix="bench-perf-harness-")
+    harness = _harness(harness_dir)
     for _ in range(repeat):
         for label, u in units.items():
             us, call = _rhs_us(u, calls)
             best[label] = min(best.get(label, np.inf), us)
             floor = min(floor, call)
+            in_c[label] = min(in_c.get(label, np.inf), _rhs_us_c(harness, u, 4 * calls, 3))
     for u in units.values():
         u.close()
-    lines = ["| finger FMU, 8 segments | rhs [µs] | generated C [MB] |", "|---|---:|---:|"]
-    lines += [f"| {k} | {best[k]:.1f} | {sizes[k]:.2f} |" for k in units]
-    lines.append(f"| one ctypes call (`fmi3SetTime`), the floor | {floor:.2f} | – |")
+    for directory in (unoptimised, harness_dir):
+        shutil.rmtree(directory, ignore_errors=True)
+    lines = [
+        "| finger FMU, 8 segments | rhs from Python (ctypes) [µs] | rhs from C [µs] | generated C [MB] |",
+        "|---|---:|---:|---:|",
+    ]
+    lines += [f"| {k} | {best[k]:.1f} | {in_c[k]:.1f} | {sizes[k]:.2f} |" for k in units]
+    lines.append(f"| one ctypes call (`fmi3SetTime`), the floor | {floor:.2f} | – | – |")
     keys = list(units)
-    return "\n".join(lines), {"new": best[keys[0]], "old": best[keys[1]], "floor": floor}
+    figures = {"new": best[keys[0]], "O0": best[keys[1]], "old": best[keys[2]], "floor": floor}
+    figures.update({"new_c": in_c[keys[0]], "O0_c": in_c[keys[1]]})
+    return "\n".join(lines), figures
 
 
 def _write_readme(block: str) -> None:
@@ -303,12 +383,12 @@ def main(argv: list[str] | None = None) -> int:
             "| goal | target | measured |",
             "|---|---|---|",
             f"| 1. default guidance run, wall | ≤ 0.25 s | {f1['mono_wall']:.3f} s (load {load0:.1f}-{load1:.1f} on {os.cpu_count()} CPUs) |",
-            f"| 1. default / CasADi native | ≤ 0.2 | {f1['mono_over_casadi']:.2f} |",
+            f"| 1. default / CasADi native | ≤ 0.2 | {f1['mono_over_casadi']:.2f} (FMUs compiled as before: {f1['unoptimised_over_casadi']:.2f}) |",
             f"| 1. tip error of the default | ≤ 1e-3 | {f1['mono_tip_error']:.1e} |",
             f"| 1. former default / default | ≈ 10 | {f1['gs_over_mono']:.1f} |",
             f"| 2. exponent in fingers, Gauss-Seidel | ≤ 1.0 | {f2['Gauss-Seidel, upstream refresh']:.2f} (before: {f2['Gauss-Seidel, refresh of every block (before)']:.2f}) |",
             f"| 2. exponent in fingers, monolithic | ≤ 1.0 | {f2['monolithic']:.2f} |",
-            f"| 3. finger (8 segments) rhs | ≤ 5 µs | {f3['new']:.1f} µs (former formulation {f3['old']:.1f} µs; one ctypes call {f3['floor']:.2f} µs) |",
+            f"| 3. finger (8 segments) rhs | ≤ 5 µs | {f3['new']:.1f} µs from Python, {f3['new_c']:.1f} µs from C (compiled as before: {f3['O0']:.1f} and {f3['O0_c']:.1f} µs; former formulation {f3['old']:.1f} µs; one ctypes call {f3['floor']:.2f} µs) |",
         ]
     )
     block = (

@@ -3,14 +3,20 @@
 One process, side by side, best of ``--repeat`` (the repeats are interleaved so that a load
 change on the machine hits every engine):
 
-1. **cosim, scene**: ``cosim.run("guidance")``, the scene itself (FMI 3.0 ME FMUs, CVODE in
-   the master, the magnetic block algebraic).  The reference for the contact time.
+1. **cosim, scene**: ``cosim.run("guidance", algorithm="gauss-seidel", extrapolation=0)``, the
+   scene itself (FMI 3.0 ME FMUs, CVODE in the master, the magnetic block algebraic).  The
+   reference for the contact time.
 2. **cosim, SSP**: ``cosim.run("guidance.ssp")``: the archive's FMI 2.0 CS FMUs with the
    scene's Gauss-Seidel algorithm.
 3. **cosim, SSP, Jacobi**: our master on the archive with the engines' algorithm
    (:func:`cosim.export.engines.run_cosim`): fixed-step Jacobi, outputs sampled after ``doStep``.
 4. **libcosim** (``libcosimpy``), 5. **FMPy** ``simulate_ssp``, 6. **ecos** (``ecospy``):
    the same archive, their fixed-step algorithm at the scene's 0.5 ms.
+7. **FMPy** and 8. **libcosim** on the ``cosim export --target fmpy`` archive (connections
+   carry deviations from the consistent initial values: FMPy starts every connection at 0).
+
+Every run holds the inputs over the macro step (extrapolation 0, the archive exported with
+``master.extrapolation = 0``): the engines' zero-order hold, so that (1) and (2) are one algorithm.
 
 Timed: the simulation call of each engine (loading the archive included where the engine does
 it inside that call: libcosim, FMPy and ecos unpack the archive and load the FMUs; our master
@@ -66,16 +72,18 @@ def _from_dataset(ds: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     return ds["time"].values[1:], tip, gap
 
 
-def runners(archive: Path, stop: float) -> dict[str, Callable[[], tuple[np.ndarray, np.ndarray, np.ndarray]]]:
+def runners(
+    archive: Path, fmpy_archive: Path, stop: float
+) -> dict[str, Callable[[], tuple[np.ndarray, np.ndarray, np.ndarray]]]:
     def scene() -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        return _from_dataset(cosim.run("guidance", stop_time=stop, algorithm="gauss-seidel"))
+        return _from_dataset(cosim.run("guidance", stop_time=stop, algorithm="gauss-seidel", extrapolation=0))
 
     def ssp_gs() -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         return _from_dataset(cosim.run(archive, stop_time=stop))
 
-    def engine(name: str) -> Callable[[], tuple[np.ndarray, np.ndarray, np.ndarray]]:
+    def engine(name: str, path: Path = archive) -> Callable[[], tuple[np.ndarray, np.ndarray, np.ndarray]]:
         def go() -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-            r = engines.run(name, archive, [*TIP, *TARGET], stop, STEP, isolated=name != "cosim")
+            r = engines.run(name, path, [*TIP, *TARGET], stop, STEP, isolated=name != "cosim")
             tip = np.stack([r.values[v] for v in TIP], axis=1)
             gap = engines.distance(r, "finger.tip_position", "target.position") - DC
             return r.time, tip, gap
@@ -89,6 +97,8 @@ def runners(archive: Path, stop: float) -> dict[str, Callable[[], tuple[np.ndarr
         "(4) libcosim": engine("libcosim"),
         "(5) FMPy simulate_ssp": engine("fmpy-ssp"),
         "(6) ecos": engine("ecos"),
+        "(7) FMPy simulate_ssp, --target fmpy": engine("fmpy-ssp", fmpy_archive),
+        "(8) libcosim, --target fmpy": engine("libcosim", fmpy_archive),
     }
 
 
@@ -99,8 +109,10 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--output", type=Path, default=HERE / "results_ssp.md")
     args = p.parse_args(argv)
     with tempfile.TemporaryDirectory(prefix="bench-ssp-") as tmp:
-        archive = ssp.export_ssp("guidance", Path(tmp) / "guidance.ssp")
-        runs = runners(archive, args.stop_time)
+        hold = {"master.extrapolation": 0}
+        archive = ssp.export_ssp("guidance", Path(tmp) / "guidance.ssp", overrides=hold)
+        fmpy_archive = ssp.export_ssp("guidance", Path(tmp) / "fmpy.ssp", overrides=hold, target="fmpy")
+        runs = runners(archive, fmpy_archive, args.stop_time)
         times: dict[str, list[float]] = {k: [] for k in runs}
         results: dict[str, Any] = {}
         for rep in range(args.repeat):
@@ -139,7 +151,11 @@ def report(results: dict[str, Any], times: dict[str, list[float]], args: argpars
             continue
         t, tip, gap = res
         ct = contact_time(t, gap)
-        d1 = np.linalg.norm(tip - ref[1], axis=1).max() * 1e3 if tip.shape == ref[1].shape else math.nan
+        d1 = (
+            np.linalg.norm(tip - ref[1], axis=1).max() * 1e3
+            if not isinstance(ref, str) and tip.shape == ref[1].shape
+            else math.nan
+        )
         d3 = (
             np.linalg.norm(tip - jac[1], axis=1).max() * 1e3
             if not isinstance(jac, str) and jac is not None and tip.shape == jac[1].shape
@@ -156,7 +172,8 @@ def report(results: dict[str, Any], times: dict[str, list[float]], args: argpars
         f"# Benchmark: guidance through its exported SSP\n\nWritten by `benchmarks/bench_ssp.py` on {stamp} "
         f"({platform.machine()}, Python {platform.python_version()}, FMPy {fmpy.__version__}, "
         f"{_versions()}). Scene `guidance`, stop time {args.stop_time:g} s, macro step 0.5 ms; "
-        "`cosim export guidance` (FMI 2.0 CS FMUs). Wall time of the simulation call, best of "
+        "`cosim export guidance --set master.extrapolation=0` (FMI 2.0 CS FMUs; (7), (8): `--target fmpy`), "
+        "inputs held over the step everywhere. Wall time of the simulation call, best of "
         f"{args.repeat}; all timed runs: "
         + "; ".join(f"{k.split(')')[0]}) {', '.join(f'{x:.3f}' for x in v)}" for k, v in times.items() if v)
         + ".\n\n"

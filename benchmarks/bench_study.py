@@ -10,10 +10,11 @@ the same metrics, bit for bit, and prints a markdown table (also written to
 
 The wall time is what ``cosim study`` takes apart from importing cosim: loading and
 checking the study, the two-step run of the base scene, starting the workers (the pool forks
-them from the study process; a LocalCluster's come from the forkserver, started once per
-process), the cases and writing the files.  Dask runs twice: ``local`` starts a LocalCluster
-for the study (its start is timed; the forkserver's too, in the first round);
-``cluster`` runs on a LocalCluster started before the timer
+them from the study process), the cases and writing the files.  Dask runs twice: ``local``
+starts its cluster for the study, in a fresh interpreter as ``cosim study --scheduler local``
+does (warmed like this process: the scene run once, distributed imported; so its workers are
+forked, cosim.study.dask_run; the start is timed); ``cluster`` runs on a LocalCluster of
+nannies started before the timer
 (``scheduler=Client(cluster)``, the way one uses a running cluster).  Parallel efficiency
 E(n) = rate(n) / (n x rate(1)).  With n workers on n cores, E < 1 comes from starting the
 workers, the last cases finishing while a worker waits, and cores shared with other jobs.
@@ -44,10 +45,25 @@ from cosim.study.schema import load
 ROOT = Path(__file__).resolve().parents[1]
 CHILD = (
     "import sys, time, cosim\n"
-    "t = time.perf_counter()\n"
-    "cosim.study(sys.argv[1], out=sys.argv[2], workers=1, progress=False)\n"
-    "print(time.perf_counter() - t)\n"
+    "from cosim.study.schema import load\n"
+    "if __name__ == '__main__':\n"
+    "    import distributed  # as warm as the benchmark's own process: the scene run, the imports\n"
+    "    cosim.run(load(sys.argv[1]).scene_path, stop_time=1e-3)\n"
+    "    t = time.perf_counter()\n"
+    "    sched = None if sys.argv[4] == '-' else sys.argv[4]\n"
+    "    cosim.study(sys.argv[1], out=sys.argv[2], workers=int(sys.argv[3]), scheduler=sched, progress=False)\n"
+    "    print(time.perf_counter() - t)\n"
 )
+
+
+def in_fresh_process(study: str, out: str, workers: int, scheduler: str | None) -> float:
+    """The study run by ``cosim.study`` in a new interpreter (as ``cosim study`` runs it: no thread
+    yet, so a local Dask cluster's workers are forked; cosim's import not timed); its wall time [s]."""
+    cmd = [sys.executable, "-c", CHILD, study, out, str(workers), scheduler or "-"]
+    run = subprocess.run(cmd, capture_output=True, text=True)
+    if run.returncode:
+        raise SystemExit(f"a study in a fresh process failed: benchmark invalid\n{run.stderr[-2000:]}")
+    return float(run.stdout.strip().splitlines()[-1])
 
 
 def side_by_side(study: str, tmp: str, tag: str, k: int = 2) -> float:
@@ -57,7 +73,9 @@ def side_by_side(study: str, tmp: str, tag: str, k: int = 2) -> float:
     the ceiling for a k-worker pool."""
     outs = [str(Path(tmp) / f"side-{tag}-{i}.h5") for i in range(k)]
     procs = [
-        subprocess.Popen([sys.executable, "-c", CHILD, study, out], stdout=subprocess.PIPE, text=True)
+        subprocess.Popen(
+            [sys.executable, "-c", CHILD, study, out, "1", "-"], stdout=subprocess.PIPE, text=True
+        )
         for out in outs
     ]
     times = [float(p.communicate()[0].strip().splitlines()[-1]) for p in procs]
@@ -67,7 +85,7 @@ def side_by_side(study: str, tmp: str, tag: str, k: int = 2) -> float:
 
 
 EXECUTORS = {
-    "local": "dask, LocalCluster started by the study",
+    "local": "dask, local cluster started by the study (a fresh process, as `cosim study` runs)",
     "cluster": "dask, LocalCluster started before",
 }
 Config = tuple[int, str | None]  # (workers, Dask scheduler or None for the process pool / in process)
@@ -132,9 +150,15 @@ def _time_runs(
 
                     clusters[w] = runner.local_cluster(w)
                     clients[w] = Client(clusters[w])
-                target = clients[w] if sched == "cluster" else sched
-                ds = cosim.study(args.study, out=out, workers=w, scheduler=target, progress=False)
-                wall = time.perf_counter() - t0
+                if sched == "local":  # as `cosim study --scheduler local` runs: a fresh process
+                    wall = in_fresh_process(args.study, str(out), w, sched)
+                    from cosim.assembly import results
+
+                    ds = results.read(out)
+                else:
+                    target = clients[w] if sched == "cluster" else sched
+                    ds = cosim.study(args.study, out=out, workers=w, scheduler=target, progress=False)
+                    wall = time.perf_counter() - t0
                 if wall < min(times[(w, sched)], default=np.inf):
                     per_case[(w, sched)] = float(np.nanmean(ds["wall_time"].values))  # of the best run
                 times[(w, sched)].append(wall)

@@ -82,8 +82,11 @@ def run(
         result.status = "inaccurate"
         result.message = f"{result.message}; {too_long}" if result.message else too_long
     requested, settings.algorithm = settings.algorithm, result.algorithm or settings.algorithm
+    x_requested, settings.extrapolation = settings.extrapolation, result.extrapolation
     attrs = _run_attrs(sc, assembly, settings, overrides)
     attrs["algorithm_requested"] = requested  # "auto" and what it chose: attrs["algorithm"]
+    # the scene's order, or "default" (MasterSettings.resolved: what ran is attrs["extrapolation"])
+    attrs["extrapolation_requested"] = "default" if x_requested is None else str(x_requested)
     from cosim.analysis import outcomes
 
     ds = outcomes.describe(assembly, results.to_dataset(result, attrs, sc.report))

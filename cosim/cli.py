@@ -173,6 +173,7 @@ def cmd_fmus(args: argparse.Namespace) -> int:
     from cosim.config import params
     from cosim.parts import coil as coil_part
     from cosim.parts import finger as finger_part
+    from cosim.parts import held_object as object_part
 
     def blocks() -> list[Any]:
         coil = params.load("paper_coil", "coil")
@@ -181,6 +182,7 @@ def cmd_fmus(args: argparse.Namespace) -> int:
             coil_part.fmu_block(coil, True),
             coil_part.fmu_block(coil, False),
             finger_part.fmu_block(finger),
+            object_part.fmu_block(params.load("foam_ball", "held_object")),
         ]
 
     def current() -> list[build.BuiltFMU]:
@@ -245,7 +247,8 @@ def _check_scheduler(address: str | None) -> None:
 
 
 def cmd_study(args: argparse.Namespace) -> int:
-    from cosim.study.runner import plot_success_map, study
+    from cosim.study.plot import plot_success_map
+    from cosim.study.runner import study
     from cosim.study.store import summary
 
     _check_workers(args.workers, args.oversubscribe)
@@ -412,8 +415,10 @@ def cmd_export(args: argparse.Namespace) -> int:
         overrides=_parse_sets(args.set),
         stop_time=args.stop_time,
         step=args.step,
+        target=args.target,
     )
-    print(f"{path}  (SSP 1.0, FMI {args.fmi}.0 co-simulation FMUs; run it back: cosim run {path})")
+    what = ", connections as deviations from the initial values" if args.target == "fmpy" else ""
+    print(f"{path}  (SSP 1.0, FMI {args.fmi}.0 co-simulation FMUs{what}; run it back: cosim run {path})")
     return 0
 
 
@@ -541,6 +546,12 @@ def parser() -> argparse.ArgumentParser:
     ex.add_argument("--out", required=True, help="the archive to write (FILE.ssp)")
     ex.add_argument(
         "--fmi", choices=("2", "3"), default="2", help="FMI version of the FMUs inside (default 2)"
+    )
+    ex.add_argument(
+        "--target",
+        choices=("any", "fmpy"),
+        default="any",
+        help="fmpy: connections carry deviations from the initial values, for FMPy's simulate_ssp (default any)",
     )
     ex.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="override a scene key")
     ex.add_argument(

@@ -147,7 +147,9 @@ def _agm_elliptic(m: float) -> tuple[float, float]:
     arithmetic-geometric mean (Abramowitz & Stegun 17.6); machine precision in < 10 steps."""
     a, b, c = 1.0, math.sqrt(1.0 - m), math.sqrt(m)
     total, power = 0.5 * c * c, 0.5
-    while abs(c) > 1e-17 * a:
+    for _ in range(64):  # a and b one ulp apart can keep c = (a - b)/2 above 1e-17 a for ever
+        if abs(c) <= 1e-17 * a:
+            break
         a, b, c = 0.5 * (a + b), math.sqrt(a * b), 0.5 * (a - b)
         power *= 2.0
         total += power * c * c

@@ -97,6 +97,53 @@ def coil_properties(turns: Any, d_w: Any, d_o: Any, d_c: Any, l_c: Any) -> dict[
     }
 
 
+AGM_STEPS = 10
+"""Arithmetic-geometric-mean steps of :func:`nagaoka` (quadratic convergence: machine precision
+for D/l up to about 10 in 6 steps)."""
+
+
+def nagaoka(diameter: Any, length: Any) -> Any:
+    """Nagaoka's coefficient K_N [1] of a current sheet of ``diameter`` and ``length`` [m],
+    backend-neutral (a fixed number of AGM steps, so CasADi can differentiate it): the formula of
+    :func:`cosim_models.magnetics.nagaoka_coefficient`,
+    ``K_N = 4 / (3π k') [k'²/k² (K(k) − E(k)) + E(k) − k]``, ``k² = D²/(D² + l²)``."""
+    m = diameter**2 / (diameter**2 + length**2)
+    k = _sqrt(m)
+    kp = length / _sqrt(diameter**2 + length**2)
+    a, b, c = 1.0, _sqrt(1.0 - m), k
+    total, power = 0.5 * c * c, 0.5
+    for _ in range(AGM_STEPS):
+        a, b, c = 0.5 * (a + b), _sqrt(a * b), 0.5 * (a - b)
+        power *= 2.0
+        total = total + power * c * c
+    big_k = math.pi / (2.0 * a)
+    big_e = big_k * (1.0 - total)
+    return 4.0 / (3.0 * math.pi * kp) * ((kp * kp / m) * (big_k - big_e) + big_e - k)
+
+
+def soft_iron_core(
+    turns: Any,
+    core_diameter: Any,
+    outer_diameter: Any,
+    length: Any,
+    core_volume: Any,
+    saturation: float,
+    permeability: float,
+) -> tuple[Any, Any]:
+    """``(M_s V [A·m²], i_s [A])`` of the ``soft_iron`` core law (docs/physics.md, "Core laws"),
+    backend-neutral: :func:`cosim_models.magnetics.soft_iron_constants` of the parameter set a
+    design writes (``area`` = the core's cross-section, so the winding's diameter is the core's;
+    ``diameter`` = the coil's outer diameter, from which that function takes the demagnetising
+    factor).  ``m_core = M_s V tanh(i / i_s)``, ``i_s = M_s V / (dm/di)``,
+    ``dm/di = V K_N(d_c/l) (N/l) χ / (1 + N_m χ)``, ``N_m = 1 − K_N(D/l)``, χ = μ_r − 1."""
+    field_per_current = nagaoka(core_diameter, length) * turns / length
+    chi = permeability - 1.0
+    demag = 1.0 - nagaoka(outer_diameter, length)
+    slope = core_volume * field_per_current * chi / (1.0 + demag * chi)
+    m_sat = saturation / MU0 * core_volume
+    return m_sat, m_sat / slope
+
+
 def duty_peak_temperature(
     current: Any,
     R20: Any,
@@ -134,6 +181,52 @@ def duty_growth(current: Any, R20: Any, alpha: float, C_th: Any, R_th: Any, hold
     return _exp(-g * hold / C_th) * b
 
 
+def schedule_temperatures(
+    segments: list[tuple[Any, Any]],
+    R20: Any,
+    alpha: float,
+    C_th: Any,
+    R_th: Any,
+    T_amb: float,
+    period: float | None,
+) -> tuple[list[Any], Any]:
+    """Winding temperatures [K] at the end of each segment of a piecewise-constant current
+    schedule, in the periodic steady state, and the growth factor of one period [1].
+
+    ``segments``: ``(current [A], duration [s])`` held one after the other from the start of
+    every period of ``period`` [s]; the rest of the period the current is off (``period`` None:
+    a single run of the schedule from ambient, as ``duty = 1`` there).  Each segment is
+    the hold of :func:`duty_peak_temperature`: ``θ_k = a_k θ_(k-1) + c_k`` with
+    ``a_k = exp(-g_k t_k / C)``, ``c_k = P_k t_k φ(g_k t_k / C) / C``, and the pause multiplies θ
+    by ``b = exp(-t_off / (R_th C))``.  Over a period θ maps to ``A b θ + b B`` (A = Π a_k,
+    B the heating of the segments from θ = 0), so the periodic start is ``b B / (1 - A b)``.
+    Within a segment θ moves monotonically (towards P_k / g_k), so the peak is the largest of
+    the returned temperatures.  The growth factor ``A b`` must stay below 1 (:func:`duty_growth`).
+    One segment of duration ``hold`` with ``period = hold / duty`` (None for ``duty = 1``) is
+    :func:`duty_peak_temperature`.
+    """
+    gains, heats = [], []
+    for current, duration in segments:
+        p0 = current**2 * R20 * (1.0 + alpha * (T_amb - T_REF))
+        x = runaway_conductance(current, R20, alpha, R_th) * duration / C_th
+        gains.append(_exp(-x))
+        heats.append(p0 * duration / C_th * _phi(x))
+    on = sum((duration for _, duration in segments), start=0.0)
+    b = 0.0 if period is None else _exp(-(period - on) / (R_th * C_th))
+    total_gain: Any = 1.0
+    heat: Any = 0.0
+    for a, c in zip(gains, heats, strict=True):
+        heat = heat * a + c
+        total_gain = total_gain * a
+    growth = total_gain * b
+    theta = b * heat / (1.0 - growth)
+    ends = []
+    for a, c in zip(gains, heats, strict=True):
+        theta = a * theta + c
+        ends.append(T_amb + theta)
+    return ends, growth
+
+
 def runaway_conductance(current: Any, R20: Any, alpha: float, R_th: Any) -> Any:
     """Net thermal conductance g = 1/R_th - i² R20 α [W/K] of a current-held winding (> 0: a
     steady state exists when the current is held for ever)."""
@@ -148,6 +241,10 @@ def _phi(x: Any) -> Any:
     x = np.asarray(x, dtype=float)
     safe = np.where(np.abs(x) < 1e-4, 1.0, x)
     return np.where(np.abs(x) < 1e-4, small, (1.0 - np.exp(-safe)) / safe)
+
+
+def _sqrt(x: Any) -> Any:
+    return ca.sqrt(x) if is_symbolic(x) else np.sqrt(x)
 
 
 def _exp(x: Any) -> Any:

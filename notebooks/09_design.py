@@ -79,7 +79,8 @@ def save(fig, name):
         print(f"wrote {FIGURES / (name + '.png')}")
 
 
-work = Path(tempfile.mkdtemp(prefix="cosim-design-"))
+WORK = tempfile.TemporaryDirectory(prefix="cosim-design-")  # removed by the last cell (or at exit)
+work = Path(WORK.name)
 spec_path = SPEC
 if QUICK:
     text = SPEC.read_text()
@@ -233,3 +234,48 @@ print(
     f"chosen: {ds.attrs['chosen']}; coil {ds['mass'].values[k] * 1e3:.1f} g; "
     f"peak winding {ds['T_peak'].values[k] - 273.15:.1f} degC; supply needed {ds['voltage'].values[k]:.2f} V"
 )
+
+# %% [markdown]
+# ## A current schedule under the soft-iron law
+#
+# `designs/guidance_boost_hold.toml` holds the grasp for 4 minutes under the
+# soft-iron core law (docs/design.md, "Current schedule"). With a constant
+# current no coil of at most 40 g closes the paper's offset within class B.
+# A boost during the approach followed by a smaller hold current does. The
+# search below uses the criterion only. `cosim design` on that spec also
+# co-simulates the result, behind the driver FMU it compiles.
+
+# %%
+from cosim.design import optimise, search  # noqa: E402
+from cosim.errors import CosimError  # noqa: E402
+
+bh_text = Path("designs/guidance_boost_hold.toml").read_text()
+constant_text = bh_text.replace('schedule = "boost_hold"', 'schedule = "constant"')
+for line in ("hold_current = {", "boost_time = {"):
+    constant_text = "\n".join(x for x in constant_text.splitlines() if not x.startswith(line))
+for name, text in (("constant", constant_text), ("boost_hold", bh_text)):
+    path = work / f"{name}.toml"
+    path.write_text(text)
+    sp = spec_mod.load(path)
+    res = search.search(sp, optimise.coil_constants(sp), "mass")
+    if res.best is None:
+        try:
+            optimise.raise_infeasible(sp, *search.most_margin(sp, optimise.coil_constants(sp)))
+        except CosimError as exc:
+            print(f"{name}: {str(exc).split('design infeasible: ')[1][:160]} ...")
+    else:
+        m = res.best.metrics
+        print(
+            f"{name}: {verify.describe(res.best)}; {m['mass'] * 1e3:.1f} g, peak {m['T_peak'] - 273.15:.1f} degC"
+        )
+
+# %% [markdown]
+# ## Clean up
+#
+# The spec, the design's files and the verification studies were written to a
+# temporary directory. It is removed here (and, should a cell fail, when the
+# kernel exits).
+
+# %%
+WORK.cleanup()
+print(f"removed {work}: {not work.exists()}")

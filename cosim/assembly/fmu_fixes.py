@@ -1,7 +1,7 @@
 """Post-processing of CasADi's FMI 3.0 model-exchange export, for importers other than FMPy.
 
-Applied by :func:`cosim.assembly.build.build` between ``export_fmu`` and ``compile_fmu`` (each
-step has a test in ``tests/unit/test_export_fixes.py``):
+Applied by :func:`cosim.assembly.build.build` between ``export_fmu`` and ``compile_fmu`` (steps 1-3
+have a test each in ``tests/unit/test_export_fixes.py``, step 4 in ``tests/unit/test_fmu_speed.py``):
 
 1. **Value references are checked.**  CasADi's ``fmi3GetFloat64`` / ``fmi3SetFloat64`` /
    ``fmi3GetDirectionalDerivative`` / ``fmi3GetAdjointDerivative`` index ``var_offset[vr]``
@@ -14,6 +14,19 @@ step has a test in ``tests/unit/test_export_fixes.py``):
 3. **Not-implemented functions say ``fmi3Error``, not ``fmi3Fatal``.**  The getters of types the
    FMU has no variables of accept an empty request (``fmi3OK``) and fail otherwise with
    ``fmi3Error``; ``fmi3Fatal`` would tell the importer the instance is unusable.
+4. **The model is compiled optimised.**  CasADi's shell compiler calls ``gcc -fPIC -c`` without an
+   optimisation level, so the generated code ran at ``-O0``: 16 µs of the finger's (8 segments)
+   ``fmi3SetContinuousStates`` + ``fmi3GetContinuousStateDerivatives``, against 2.9 µs at ``-O2``
+   (docs/performance.md, "The finger FMU's right-hand side").  The FMU is compiled with
+   :data:`COMPILER_FLAGS`: ``-O2``; ``-ffp-contract=off``, so that no compiler fuses a multiply
+   and an add into one FMA (which rounds once instead of twice: other numbers on machines with
+   FMA instructions); ``-fno-semantic-interposition``, so that CasADi's helper functions
+   (``casadi_copy``, ``casadi_dot``: global symbols of a shared library) can be inlined.  None of
+   these changes a result: no ``-ffast-math``, IEEE double arithmetic in the program's order
+   (bit-identical outputs and derivatives, a test).  The directional derivatives (``fwd1_*``,
+   ``adj1_*``, two thirds of the generated code, used only by ``fmi3GetDirectionalDerivative`` and
+   ``fmi3GetAdjointDerivative``) stay at ``-O0`` (:func:`patch_model_code`: ``#pragma GCC
+   optimize``): at ``-O2`` they would more than treble gcc's time (16 segments: 3.6×).
 """
 
 from __future__ import annotations
@@ -24,6 +37,10 @@ from pathlib import Path
 
 from cosim.errors import BuildError
 
+COMPILER_FLAGS = ("-O2", "-ffp-contract=off", "-fno-semantic-interposition")
+"""gcc flags of the FMU's model code and wrapper (step 4)."""
+DERIVATIVES_OPTIMIZE = "O0"
+"""Optimisation level of the directional derivatives' code (step 4): gcc's default, as before."""
 TIME_VR_CASADI = "4294967295"
 TIME_VR = "0"
 _HELPER = """
@@ -80,3 +97,23 @@ def patch_time_reference(root: ET.Element) -> None:
             el.set("valueReference", TIME_VR)
         if el.get("valueReference") == TIME_VR and el.get("causality") != "independent":
             raise BuildError(f"value reference 0 is taken by '{el.get('name')}'; time cannot use it")
+
+
+def patch_model_code(path: Path, name: str) -> None:
+    """Step 4 on CasADi's ``<name>.c`` at ``path`` (in place): the directional derivatives, which
+    follow the model function ``<name>`` and its API (ending with ``<name>_work_bytes``), are
+    compiled at :data:`DERIVATIVES_OPTIMIZE` (``#pragma GCC optimize``, restored before the end)."""
+    text = path.read_text()
+    anchor = text.find(f"CASADI_SYMBOL_EXPORT int {name}_work_bytes(")
+    start = text.find("\n}\n", anchor) + 3 if anchor >= 0 else -1
+    end = text.rfind("#ifdef __cplusplus")
+    if anchor < 0 or end < start or "fwd1_" not in text[start:end]:
+        raise BuildError(
+            f"{path.name}: unexpected CasADi model code (no {name}_work_bytes before the derivatives)"
+        )
+    push = (
+        "\n/* cosim post-processing (cosim/assembly/fmu_fixes.py): derivatives at gcc's default level */\n"
+        f'#pragma GCC push_options\n#pragma GCC optimize ("{DERIVATIVES_OPTIMIZE}")\n'
+    )
+    text = text[:start] + push + text[start:end] + "#pragma GCC pop_options\n\n" + text[end:]
+    path.write_text(text)

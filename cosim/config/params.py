@@ -18,12 +18,11 @@ import hashlib
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from cosim_models import PARAMETERS_DIR
-
 from cosim.core import limits
-from cosim.core.schema import quantity
+from cosim.core.schema import Field, quantity
 from cosim.errors import InputError
-from cosim.parts import PARAMETER_SCHEMAS
+from cosim.parts import PARAMETER_SCHEMAS, parameter_choices
+from cosim.parts.base import resolve_parameters as resolve
 
 SCHEMAS = PARAMETER_SCHEMAS
 """The schema of every kind of parameter file, declared by the part types (:mod:`cosim.parts`)."""
@@ -43,23 +42,13 @@ class ParameterSet:
     overrides: dict[str, float] = field(default_factory=dict)
     file_values: dict[str, float] = field(default_factory=dict)
     """The file's own values (SI), before the scene's overrides: what an FMU is built from."""
+    choices: dict[str, str] = field(default_factory=dict)
+    """The file's named choices (schema fields of kind ``str``, e.g. a coil's ``core_law``):
+    ``{ value = "NAME", source = "..." }``, or the field's default when absent."""
 
     @property
     def sha256(self) -> str:
         return hashlib.sha256(self.text.encode()).hexdigest()
-
-
-def resolve(name_or_path: str, source: str, key: str) -> Path:
-    path = Path(name_or_path)
-    if path.suffix == ".toml" and path.exists():
-        return path
-    bundled = PARAMETERS_DIR / f"{name_or_path}.toml"
-    if bundled.exists():
-        return bundled
-    known = ", ".join(sorted(p.stem for p in PARAMETERS_DIR.glob("*.toml")))
-    raise InputError(
-        source, key, f"unknown parameter set '{name_or_path}' (bundled: {known}, or a path to a .toml file)"
-    )
 
 
 def load(
@@ -87,14 +76,19 @@ def load(
     if not isinstance(values, dict):
         raise InputError(where, "values", "missing [values] table")
     schema = SCHEMAS[kind]
-    unknown = sorted(set(values) - set(schema))
+    named = parameter_choices(kind)
+    unknown = sorted(set(values) - set(schema) - set(named))
     if unknown:
+        allowed = ", ".join([*schema, *named])
         raise InputError(
-            where, f"values.{unknown[0]}", f"unknown parameter for a {kind} (allowed: {', '.join(schema)})"
+            where, f"values.{unknown[0]}", f"unknown parameter for a {kind} (allowed: {allowed})"
         )
     out: dict[str, float] = {}
     units: dict[str, str] = {}
     sources: dict[str, str] = {}
+    choices = {
+        name: _choice(where, f"values.{name}", fld, values.get(name), sources) for name, fld in named.items()
+    }
     for name, fld in schema.items():
         key_ = f"values.{name}"
         if name not in values:
@@ -117,4 +111,22 @@ def load(
             raise InputError(source, key_, f"unknown parameter for a {kind} (allowed: {', '.join(schema)})")
         out[name] = applied[name] = quantity(source, key_, schema[name], raw)
         sources[name] = f"scene override (was: {sources[name]})"
-    return ParameterSet(path.stem, kind, path, out, units, sources, text, applied, file_values)
+    return ParameterSet(path.stem, kind, path, out, units, sources, text, applied, file_values, choices)
+
+
+def _choice(where: str, key: str, fld: Field, raw: object, sources: dict[str, str]) -> str:
+    """A named choice ``{ value = "NAME", source = "..." }`` (absent: the field's default)."""
+    name = key.split(".", 1)[1]
+    if raw is None:
+        if fld.required:
+            raise InputError(where, key, f"missing choice (one of {', '.join(fld.choices)})")
+        sources[name] = "default (not in the file)"
+        return str(fld.default)
+    if not isinstance(raw, dict) or set(raw) != {"value", "source"} or not isinstance(raw["source"], str):
+        raise InputError(where, key, 'expected { value = "NAME", source = "..." }')
+    if raw["value"] not in fld.choices:
+        raise InputError(where, key, f"expected one of {', '.join(fld.choices)}, got {raw['value']!r}")
+    if not raw["source"].strip():
+        raise InputError(where, key, "every value needs a source")
+    sources[name] = raw["source"]
+    return str(raw["value"])

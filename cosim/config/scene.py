@@ -14,6 +14,7 @@ import copy
 import re
 import tomllib
 from dataclasses import dataclass
+from dataclasses import field as dataclass_field
 from pathlib import Path
 from typing import Any
 
@@ -135,6 +136,8 @@ class Scene:
     """For analysis scenes (funnel, thin_object): no parts, no master."""
     schedule: dict[str, Any] | None = None
     """The validated ``[schedule]`` table (SI values), if the scene has one."""
+    expanded: dict[str, list[str]] = dataclass_field(default_factory=dict)
+    """Parts whose type expands them (``hand``) -> the names of the parts they added."""
 
     @property
     def name(self) -> str:
@@ -249,7 +252,9 @@ def from_dict(raw: dict[str, Any], source: str, text: str = "") -> Scene:
             )
     master = validate(source, "master", top["master"], MASTER)
     parts = _parts(source, top["parts"])
-    connections = _connections(source, top["connections"], parts)
+    expanded, generated = _expand(source, parts)
+    _check_parts(source, parts)
+    connections = _connections(source, top["connections"], parts, generated)
     for name in master["order"]:
         if name not in parts:
             raise InputError(source, "master.order", f"unknown part '{name}'")
@@ -257,7 +262,9 @@ def from_dict(raw: dict[str, Any], source: str, text: str = "") -> Scene:
     schedule = None
     if top["schedule"] is not None:
         schedule = _schedule(source, top["schedule"], parts, scene)
-    return Scene(source, text, raw, scene, master, parts, connections, report, schedule=schedule)
+    return Scene(
+        source, text, raw, scene, master, parts, connections, report, schedule=schedule, expanded=expanded
+    )
 
 
 def _analysis_scene(
@@ -289,6 +296,38 @@ def _parts(source: str, parts_raw: Any) -> dict[str, dict[str, Any]]:
                 source, f"{key}.type", f"unknown part type {kind!r} (known: {', '.join(REGISTRY)})"
             )
         parts[name] = validate(source, key, table, REGISTRY[kind].scene)
+    return parts
+
+
+def _expand(
+    source: str, parts: dict[str, dict[str, Any]]
+) -> tuple[dict[str, list[str]], list[tuple[str, str, str]]]:
+    """Run the ``expand`` hooks (:data:`cosim.parts.base.Expand`): each adds its parts to
+    ``parts`` (validated against their types' schemas) and returns its connections as
+    ``(key, from, to)``.  Returns ``part -> added names`` and the connections."""
+    expanded: dict[str, list[str]] = {}
+    generated: list[tuple[str, str, str]] = []
+    for name in list(parts):
+        hook = REGISTRY[parts[name]["type"]].expand
+        if hook is None:
+            continue
+        new_parts, new_connections = hook(source, name, parts[name])
+        for sub, table in new_parts.items():
+            if sub in parts:
+                raise InputError(source, f"parts.{sub}", f"also a part of '{name}' (rename one of them)")
+            kind = table.get("type")
+            if kind not in REGISTRY or REGISTRY[kind].expand is not None:
+                raise InputError(
+                    source, f"parts.{name}", f"expands to '{sub}' of a type that cannot be added"
+                )
+            parts[sub] = validate(source, f"parts.{name} ({sub})", table, REGISTRY[kind].scene)
+        expanded[name] = list(new_parts)
+        generated += [(f"parts.{name} (connection {k})", a, b) for k, (a, b) in enumerate(new_connections)]
+    return expanded, generated
+
+
+def _check_parts(source: str, parts: dict[str, dict[str, Any]]) -> None:
+    """The references and ``check`` hooks of every part (the expanded parts included)."""
     for name, part in parts.items():
         part_type = REGISTRY[part["type"]]
         for ref_key in part_type.references:
@@ -296,17 +335,20 @@ def _parts(source: str, parts_raw: Any) -> dict[str, dict[str, Any]]:
                 check_reference(source, f"parts.{name}.{ref_key}", part[ref_key], parts)
         if part_type.check is not None:
             part_type.check(source, name, part, parts, params.load)
-    return parts
 
 
-def _connections(source: str, conns_raw: Any, parts: dict[str, Any]) -> list[tuple[str, str, str, str]]:
-    """``[[connections]]`` as ``(from part, port, to part, port)``; both parts must exist."""
+def _connections(
+    source: str, conns_raw: Any, parts: dict[str, Any], generated: list[tuple[str, str, str]] | None = None
+) -> list[tuple[str, str, str, str]]:
+    """``[[connections]]`` (then the expanded parts' ``generated`` ones, ``(key, from, to)``) as
+    ``(from part, port, to part, port)``; both parts must exist."""
     if not isinstance(conns_raw, list):
         raise InputError(source, "connections", "expected [[connections]] tables")
     connections = []
-    fed: dict[tuple[str, str], tuple[int, str]] = {}  # input port -> (connection, its source)
-    for k, c in enumerate(conns_raw):
-        key = f"connections[{k}]"
+    fed: dict[tuple[str, str], tuple[str, str]] = {}  # input port -> (connection, its source)
+    tables = [(f"connections[{k}]", c) for k, c in enumerate(conns_raw)]
+    tables += [(key, {"from": a, "to": b}) for key, a, b in generated or []]
+    for key, c in tables:
         c = validate(source, key, c, {"from": F("str"), "to": F("str")})
         a = _endpoint(source, f"{key}.from", c["from"], parts)
         b = _endpoint(source, f"{key}.to", c["to"], parts)
@@ -315,10 +357,10 @@ def _connections(source: str, conns_raw: Any, parts: dict[str, Any]) -> list[tup
             raise InputError(
                 source,
                 f"{key}.to",
-                f"input '{c['to']}' is already fed by connections[{j}] from '{first}'; "
+                f"input '{c['to']}' is already fed by {j} from '{first}'; "
                 f"a second source '{c['from']}' would silently win (one source per input)",
             )
-        fed[b] = (k, c["from"])
+        fed[b] = (key, c["from"])
         connections.append((a[0], a[1], b[0], b[1]))
     return connections
 

@@ -248,6 +248,74 @@ def margin(
     return float(np.min(np.asarray(lam, dtype=float))) - 1.0
 
 
+def hold_margin(
+    state: TipState,
+    offset: np.ndarray,
+    target_axis: np.ndarray,
+    m_hold: float,
+    m_target: float,
+    contact: float,
+) -> float:
+    """The hold margin λ(L) - 1 at the end of the path (the tip at contact) with the hold moment
+    ``m_hold`` [A·m²]: the pull there moves the tip by more than the path length, so the tip
+    stays on the target (the static hold condition of a boost-then-hold schedule; numpy)."""
+    if float(np.linalg.norm(offset)) <= contact:
+        return math.inf
+    lam = lambdas(state.a0, state.C, offset, target_axis, m_hold, m_target, contact, (1.0,))
+    return float(np.asarray(lam, dtype=float)[0]) - 1.0
+
+
+@dataclass(frozen=True)
+class Lift:
+    """What the lift criterion needs of a scene with a plate below a fixed coil: the magnetic
+    part's ``law`` (``dipole`` or ``ucore``), the initial ``gap`` [m] (pole face to magnet top),
+    the U-core law's ``gap_area`` [m²] and ``min_gap`` [m], and ``gravity`` [m/s²]."""
+
+    law: str
+    gap: float
+    gap_area: float
+    min_gap: float
+    gravity: float
+
+
+def lift_setup(sc: Scene, coil: str, plate: str) -> Lift:
+    """The :class:`Lift` of ``plate`` under ``coil`` in scene ``sc``."""
+    mag_part = next(
+        p for p in sc.parts.values() if p["type"] == "magnetics" and coil in p.get("elements", [])
+    )
+    law = str(mag_part["law"])
+    if law not in ("dipole", "ucore"):
+        raise CosimError(f"{sc.source}: a lift design needs the dipole or ucore law, not '{law}'")
+    return Lift(
+        law=law,
+        gap=float(sc.parts[plate]["gap"]),
+        gap_area=float(mag_part.get("gap_area") or 0.0),
+        min_gap=float(mag_part.get("min_gap") or 0.0),
+        gravity=abs(float(sc.scene["gravity"][2])),
+    )
+
+
+def lift_pull(
+    lift: Lift, current: Any, turns: Any, m_coil: Any, m_target: Any, contact: Any, gap: Any = None
+) -> Any:
+    """Upward pull [N] on the plate's magnet at ``gap`` [m] (default: the initial gap), coaxial
+    below the coil (backend-neutral): the dipole law 3 μ0 m1 m2 / (2π d⁴), d = gap + contact
+    (the centre distance), or the U-core law μ0 N² i² A_g / (4 (gap + min_gap)²) (paper §III-B;
+    the same laws as the plate's lift thresholds, :mod:`cosim.parts.plate`)."""
+    g = lift.gap if gap is None else gap
+    if lift.law == "ucore":
+        return mag.ucore_force(current, turns, lift.gap_area, g + lift.min_gap)
+    d = g + contact
+    return 3.0 * MU0 * m_coil * m_target / (2.0 * math.pi * d**4)
+
+
+def lift_lambdas(lift: Lift, masses: tuple[float, ...], pull: Any) -> list[Any]:
+    """λ_k = F / (m_k g) per object mass [kg]: the plate rises when λ > 1.  The pull grows as the
+    gap closes (both laws), so a plate that rises at the initial gap rises all the way: the lift
+    margin min λ - 1 is exact for the quasi-static lift."""
+    return [pull / (m * lift.gravity) for m in masses]
+
+
 def coaxial_capture_moment(m_source: float, spring_force: float, distance: float) -> float:
     """The smallest moment [A·m²] whose coaxial dipole pull by ``m_source`` [A·m²] at
     ``distance`` [m] reaches ``spring_force`` [N]: F = 3 μ0 m1 m2 / (2π d⁴) (closed form)."""

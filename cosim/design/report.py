@@ -33,7 +33,9 @@ CANDIDATE_VARS = {  # name: (units, long_name)
     "wire_overall": ("m", "enamelled wire diameter"),
     "core_diameter": ("m", "core diameter"),
     "core_length": ("m", "core (and coil) length"),
-    "current": ("A", "drive current"),
+    "current": ("A", "drive current (boost_hold: during the boost)"),
+    "hold_current": ("A", "current after the boost (boost_hold schedule; NaN: constant current)"),
+    "boost_time": ("s", "duration of the boost at the start of each hold (NaN: constant current)"),
 }
 METRIC_VARS = {
     "mass": ("kg", "fingertip coil mass (copper + core)"),
@@ -47,6 +49,8 @@ METRIC_VARS = {
     "energy": ("J", "Joule energy of one hold (at the peak-temperature resistance)"),
     "magnet_mass": ("kg", "magnet mass"),
     "m_coil": ("A.m2", "coil moment at the drive current"),
+    "m_hold": ("A.m2", "coil moment at the hold current (NaN: constant current)"),
+    "hold_margin": ("1", "predicted worst-case hold margin at contact (NaN: constant current)"),
     "m_target": ("A.m2", "magnet moment (grade's minimum remanence)"),
     "margin": (
         "1",
@@ -91,7 +95,11 @@ def dataset(
     n = len(pool)
     data: dict[str, Any] = {}
     for name, (unit, long) in CANDIDATE_VARS.items():
-        data[name] = ("candidate", [getattr(c, name) for c in pool], {"units": unit, "long_name": long})
+        data[name] = (
+            "candidate",
+            [math.nan if getattr(c, name) is None else getattr(c, name) for c in pool],
+            {"units": unit, "long_name": long},
+        )
     for name, (unit, long) in METRIC_VARS.items():
         data[name] = (
             "candidate",
@@ -102,7 +110,7 @@ def dataset(
     data["stage"] = ("candidate", [c.stage for c in pool], {"long_name": "search stage"})
     data["role"] = ("candidate", [roles.get(id(c), "baseline") for c in pool], {"long_name": "role"})
     pred_rate = [
-        float(np.mean(ver.predicted_margins(spec, c, main) >= 0))
+        float(np.mean(ver.predicted_margins(spec, c, main) >= spec.verify["predict_margin"]))
         if roles.get(id(c), "baseline") != "search"
         else math.nan
         for c in pool
@@ -159,6 +167,16 @@ def dataset(
         {"units": "m", "long_name": "target offset"},
     )
     data["check_pressure"] = ("check", press, {"units": "Pa", "long_name": "finger pressure"})
+    masses = [
+        m
+        for ch in checks
+        for m in (ch.points.masses if ch.points.masses is not None else [math.nan] * len(ch.predicted))
+    ]
+    data["check_mass"] = (
+        "check",
+        masses,
+        {"units": "kg", "long_name": "object mass (lift designs; NaN: capture)"},
+    )
     data["predicted_margin"] = ("check", pm, {"units": "1", "long_name": "capture margin (criterion)"})
     data["predicted_success"] = (
         "check",

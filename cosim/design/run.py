@@ -42,29 +42,41 @@ class Check:
     study: xr.Dataset
 
     stop_time: float = math.inf  # [s] of the verification runs
+    hold: bool = False  # a boost-then-hold design: the tip must still touch the target at the stop time
+    threshold: float = 0.0  # predicted to close at a margin of at least this (verify.predict_margin)
 
     @property
     def cosim_success(self) -> np.ndarray:
         """Contact within the stop time with the winding below its class limit, from the run's
         metrics: a run that fails *after* contact still made contact (it is listed in
-        :meth:`failures`)."""
+        :meth:`failures`).  A scheduled design must also still touch at the stop time (final
+        gap <= 0), after its boost."""
         ct = self.study["contact_time"].values
         margin = self.study["min_temperature_margin"].values
         with np.errstate(invalid="ignore"):
-            return np.asarray(np.isfinite(ct) & (ct <= self.stop_time * (1 + 1e-9)) & (margin > 0))
+            ok = np.isfinite(ct) & (ct <= self.stop_time * (1 + 1e-9)) & (margin > 0)
+            if self.hold:
+                ok &= np.asarray(self.study["final_gap"].values <= 0.0)
+            if self.points.masses is not None:  # a lift design: the plate rose off its table
+                ok &= np.asarray(self.study["lift"].values == 1)
+            return np.asarray(ok)
+
+    def where(self, k: int) -> str:
+        """Point ``k``: its target offset, or a lift design's object mass."""
+        if self.points.masses is not None:
+            return f"object mass {self.points.masses[k] * 1e3:g} g"
+        return f"offset {np.round(self.points.offsets[k] * 1e3, 3).tolist()} mm"
 
     def failures(self) -> list[str]:
         """One line per run that did not end ok (its status and message)."""
         st, msg = self.study["status"].values, self.study["message"].values
         return [
-            f"{self.label}: offset {np.round(self.points.offsets[k] * 1e3, 3).tolist()} mm: run {st[k]}: {msg[k]}"
-            for k in range(len(st))
-            if st[k] != "ok"
+            f"{self.label}: {self.where(k)}: run {st[k]}: {msg[k]}" for k in range(len(st)) if st[k] != "ok"
         ]
 
     @property
     def predicted_success(self) -> np.ndarray:
-        return np.asarray(self.predicted >= 0.0)
+        return np.asarray(self.predicted >= self.threshold)
 
     @property
     def agreement(self) -> float:
@@ -74,11 +86,11 @@ class Check:
         """One line per point where prediction and co-simulation differ."""
         out = []
         for k in np.flatnonzero(self.cosim_success != self.predicted_success):
-            o = np.round(self.points.offsets[k] * 1e3, 3).tolist()
             ct = float(self.study["contact_time"].values[k])
+            at = "" if self.points.masses is not None else f" at {self.points.pressures[k] / 1e3:g} kPa"
             out.append(
-                f"{self.label}: offset {o} mm at {self.points.pressures[k] / 1e3:g} kPa: predicted margin "
-                f"{self.predicted[k]:.3g} ({'closes' if self.predicted[k] >= 0 else 'does not close'}), "
+                f"{self.label}: {self.where(int(k))}{at}: predicted margin "
+                f"{self.predicted[k]:.3g} ({'closes' if self.predicted[k] >= self.threshold else 'does not close'}), "
                 f"co-simulation {'closes' if self.cosim_success[k] else 'does not close'}"
                 + (f" (contact at {ct * 1e3:.1f} ms)" if np.isfinite(ct) else " (no contact)")
             )
@@ -198,11 +210,13 @@ def design(
             ver.predicted_margins(spec, chosen, points),
             ver.cosimulate(spec, chosen, points, out_dir, "design", workers, scheduler),
             ver.stop_time(spec),
+            chosen.hold_current is not None,
+            spec.verify["predict_margin"],
         )
     ]
     files.append(out_dir / "design_scene.toml")
     base = None
-    if spec.verify["baseline"] if baseline is None else baseline:
+    if (spec.verify["baseline"] if baseline is None else baseline) and spec.kind == "capture":
         base = bl.baseline(spec, coil)
         checks += _baseline_checks(spec, base, out_dir, workers, scheduler)
     ds = report.dataset(spec, chosen, front, cands, checks, base)
@@ -239,6 +253,8 @@ def _baseline_checks(
                 ver.predicted_margins(sp, cand, pts),
                 ver.cosimulate(sp, cand, pts, out_dir, label, workers, scheduler),
                 ver.stop_time(spec),
+                cand is not None and cand.hold_current is not None,
+                spec.verify["predict_margin"],
             )
         )
     return checks

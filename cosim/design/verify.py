@@ -5,7 +5,11 @@ only where the co-simulation agrees.
 
 A point *succeeds in co-simulation* when the fingertip reaches the target within the stop time
 and the winding stays below its class limit (the study's ``success``); it is *predicted* to
-succeed when its capture margin is at least 0 (:mod:`cosim.design.criterion`).
+succeed when its capture margin is at least ``verify.predict_margin`` (default 0; with a
+``boost_hold`` schedule the smaller of the capture margin and the hold margin above its
+requirement; :mod:`cosim.design.criterion`).  A scheduled design must also still touch the
+target at the stop time (``final_gap <= 0``), after its boost, and it runs behind the driver FMU
+of :mod:`cosim.design.driver` (the coil's ``drive = "connected"``).
 """
 
 from __future__ import annotations
@@ -21,11 +25,15 @@ from typing import Any
 import numpy as np
 import xarray as xr
 
+from cosim.design import criterion as crit
+from cosim.design import driver
 from cosim.design import optimise as opt
 from cosim.design.spec import Spec
 from cosim.study import runner
 
 METRICS = ("contact_time", "final_gap", "peak_coil_temperature", "min_temperature_margin")
+DRIVER = "driver"
+"""The part name of a scheduled design's driver FMU (:mod:`cosim.design.driver`)."""
 
 
 def _toml_value(x: Any) -> str:
@@ -112,15 +120,33 @@ def scene_dict(spec: Spec, c: opt.Candidate | None, name: str) -> dict[str, Any]
     FMU instantiation, so a design never rebuilds an FMU)."""
     raw = copy.deepcopy(spec.scene.raw)
     raw["scene"]["name"] = name
+    coil = raw["parts"][spec.coil]
+    if spec.core_law != "paper" or "core_law" in coil:
+        coil["core_law"] = spec.core_law
     if c is None:
         return raw
-    coil = raw["parts"][spec.coil]
     coil.pop("voltage", None)
-    coil["drive"] = "current"
-    coil["current"] = _q(c.current, "A")
-    coil["voltage_max"] = _q(spec.constraints["supply_voltage"], "V")
+    if c.hold_current is not None and c.boost_time is not None:  # the schedule's connected driver
+        for key in ("current", "voltage_max", "driver", "driver_bandwidth"):
+            coil.pop(key, None)
+        coil["drive"] = "connected"
+        part, connections = driver.scene_parts(
+            spec.coil, c.current, c.hold_current, c.boost_time, spec.constraints["supply_voltage"]
+        )
+        raw["parts"][DRIVER] = part
+        raw["connections"] = [*raw.get("connections", []), *connections]
+        master = raw.setdefault("master", {})
+        master["algorithm"] = spec.verify["algorithm"]  # an FMU co-simulation part: no monolithic run
+        master["order"] = [DRIVER, *[u for u in master.get("order", []) if u != DRIVER]]
+    else:
+        coil["drive"] = "current"
+        coil["current"] = _q(c.current, "A")
+        coil["voltage_max"] = _q(spec.constraints["supply_voltage"], "V")
     coil["params"] = {k: _q(v, u) for k, (v, u) in coil_values(spec, c).items()}
     raw["parts"][spec.magnet]["params"] = {k: _q(v, u) for k, (v, u) in magnet_values(c).items()}
+    if spec.kind == "lift":  # the scene carries the heaviest object of the region
+        plate = raw["parts"][spec.plate]
+        plate["params"] = {**plate.get("params", {}), "mass": _q(max(spec.masses), "kg")}
     raw["scene"]["description"] = (
         f"{spec.scene.scene['description']} Designed by cosim design ({spec.name}): {describe(c)}."
     )
@@ -128,11 +154,14 @@ def scene_dict(spec: Spec, c: opt.Candidate | None, name: str) -> dict[str, Any]
 
 
 def describe(c: opt.Candidate) -> str:
-    """One line: the magnet, the winding, the core and the current."""
+    """One line: the magnet, the winding, the core and the current (or its schedule)."""
+    drive = f"{c.current:.3g} A"
+    if c.hold_current is not None and c.boost_time is not None:
+        drive = f"{c.current:.3g} A for {c.boost_time * 1e3:.3g} ms, then {c.hold_current:.3g} A"
     return (
         f"{c.grade.name} magnet {c.magnet_diameter * 1e3:.3g} x {c.magnet_height * 1e3:.3g} mm; "
         f"{c.turns:.0f} turns of {c.wire_diameter * 1e3:.3g} mm wire on a "
-        f"{c.core_diameter * 1e3:.3g} x {c.core_length * 1e3:.3g} mm core; {c.current:.3g} A"
+        f"{c.core_diameter * 1e3:.3g} x {c.core_length * 1e3:.3g} mm core; {drive}"
     )
 
 
@@ -178,10 +207,12 @@ def magnet_sources(c: opt.Candidate) -> dict[str, str]:
 
 @dataclass(frozen=True)
 class Points:
-    """Verification points: target offsets (n, 3) [m] and finger pressures (n,) [Pa]."""
+    """Verification points: target offsets (n, 3) [m] and finger pressures (n,) [Pa]; for a lift
+    design the object masses (n,) [kg] (offsets zero, pressures NaN)."""
 
     offsets: np.ndarray
     pressures: np.ndarray
+    masses: np.ndarray | None = None
 
 
 def verification_points(spec: Spec, box: tuple[np.ndarray, np.ndarray] | None = None) -> Points:
@@ -189,6 +220,9 @@ def verification_points(spec: Spec, box: tuple[np.ndarray, np.ndarray] | None = 
     hypercube of ``samples`` points or the NLP's own points (``verify.design``), times every
     pressure.  ``box`` replaces the spec's box (the baseline's capture boxes)."""
     ver = spec.verify
+    if spec.kind == "lift":  # the region's own masses
+        m = np.asarray(spec.masses, dtype=float)
+        return Points(np.zeros((len(m), 3)), np.full(len(m), np.nan), m)
     box = box if box is not None else spec.box
     if box is None or ver["design"] == "points":
         offsets = spec.offsets if box is None or box is spec.box else _grid(box, 2)
@@ -218,6 +252,11 @@ def predicted_margins(spec: Spec, c: opt.Candidate | None, points: Points) -> np
     p = opt.properties(spec, opt.coil_constants(spec), c.values(), c.grade, c.wire_overall) if c else None
     if p is None:
         p = baseline_properties(spec)
+    if points.masses is not None:  # lift: min over nothing but its own mass
+        lift = crit.lift_setup(spec.scene, spec.coil, spec.plate)
+        x = c.values() if c else {"current": p["current"], "turns": p["turns"]}
+        pull = float(crit.lift_pull(lift, x["current"], x["turns"], p["m_coil"], p["m_target"], p["contact"]))
+        return np.array([pull / (m * lift.gravity) - 1.0 for m in points.masses])
     out = np.empty(len(points.pressures))
     for k, (o, pr) in enumerate(zip(points.offsets, points.pressures, strict=True)):
         state = opt.tip_states(spec, float(p["mass"]))[list(spec.pressures).index(float(pr))]
@@ -244,14 +283,7 @@ def baseline_properties(spec: Spec) -> dict[str, float]:
         current = float(cp["current"])
     else:
         current = float(cp["voltage"]) / coil["R20"]
-    m_coil = mag.electromagnet_moment(
-        current,
-        coil["turns"],
-        coil["area"],
-        coil["core_remanence"],
-        coil["core_volume"],
-        coil["core_current_scale"],
-    )
+    m_coil = mag.coil_moment(current, coil, spec.core_law)
     m_target = mag.permanent_magnet_moment(
         magnet["remanence"], mag.cylinder_volume(magnet["diameter"], magnet["height"])
     )
@@ -261,6 +293,7 @@ def baseline_properties(spec: Spec) -> dict[str, float]:
         "mass": coil["mass"],
         "contact": coil["contact_radius"] + magnet["contact_radius"],
         "current": current,
+        "turns": coil["turns"],
     }
 
 
@@ -277,12 +310,23 @@ def study_text(spec: Spec, scene_file: str, points: Points, label: str, stop_tim
         f'stop_time = {{ value = {stop_time!r}, unit = "s" }}',
         f"algorithm = {json.dumps(spec.verify['algorithm'])}",
         "",
-        "[parameters.offset]",
-        f'key = "parts.{spec.magnet}.offset"',
-        "values = " + _toml_value([[float(x) * 1e3 for x in o] for o in points.offsets]),
-        'unit = "mm"',
-        "",
     ]
+    if points.masses is not None:  # lift: the plate's mass
+        lines += [
+            "[parameters.mass]",
+            f'key = "parts.{spec.plate}.params.mass"',
+            "values = " + _toml_value([float(m) * 1e3 for m in points.masses]),
+            'unit = "g"',
+            "",
+        ]
+    else:
+        lines += [
+            "[parameters.offset]",
+            f'key = "parts.{spec.magnet}.offset"',
+            "values = " + _toml_value([[float(x) * 1e3 for x in o] for o in points.offsets]),
+            'unit = "mm"',
+            "",
+        ]
     if len(spec.pressures) > 1:
         lines += [
             "[parameters.pressure]",
@@ -291,14 +335,19 @@ def study_text(spec: Spec, scene_file: str, points: Points, label: str, stop_tim
             'unit = "Pa"',
             "",
         ]
+    lift = points.masses is not None
     lines += [
         "[results]",
-        "metrics = " + _toml_value(list(METRICS)),
+        "metrics = " + _toml_value([*METRICS, "lift"] if lift else list(METRICS)),
         "",
         "[success]",
         f'contact_time = {{ max = {stop_time!r}, unit = "s" }}',
         'min_temperature_margin = { min = 0, unit = "K" }',
     ]
+    if lift:  # the plate rose off its table
+        lines.append('lift = { min = 1, unit = "1" }')
+    if spec.schedule == "boost_hold":  # the hold current must keep the tip on the target
+        lines.append('final_gap = { max = 0, unit = "m" }')
     return "\n".join(lines) + "\n"
 
 
@@ -332,4 +381,6 @@ def cosimulate(
         shutil.rmtree(out.with_name(out.name + ".cases"), ignore_errors=True)
         scene_file.write_text(scene_text)
         study_file.write_text(text)
+    if c is not None and c.hold_current is not None:
+        driver.build(out_dir)
     return runner.study(study_file, out=out, workers=workers, scheduler=scheduler, progress=False)

@@ -12,6 +12,14 @@ message says how to install it.
 | ``cosim`` | this project (:func:`cosim.export.ssp_run.run_result`, ``engine_like``) | Jacobi, zero-order hold | 2.0, 3.0 CS |
 | ``libcosim`` | ``libcosimpy`` (Open Simulation Platform) | fixed-step Jacobi | 1.0, 2.0 CS |
 | ``fmpy-ssp`` | ``fmpy`` (``fmpy.ssp.simulate_ssp``) | fixed-step Jacobi; every connector starts at 0 | 1.0, 2.0 CS |
+
+FMPy's runner (FMPy 0.3.32, ``fmpy/ssp/simulation.py``) starts every connector at 0.0
+(``simulate_ssp``, line 180) and sets every input connector before each ``doStep``
+(``do_step``, line 129), so in the first macro step every connected input is 0 whatever the FMUs'
+start values or the SSV bindings say; it loads every FMU that is not FMI 1.0 as FMI 2.0
+(``instantiate_fmu``, line 103). An archive it can run: FMI 2.0 FMUs and ``cosim export
+--target fmpy`` (connections carry deviations from the consistent initial values, which are 0
+at the start time; docs/export.md).
 | ``ecos`` | ``ecospy`` (needs the system's ``libtbb.so.12``) | fixed-step Jacobi | 1.0-3.0 CS |
 
 libcosim counts time in integer nanoseconds: the step is passed as
@@ -113,8 +121,14 @@ def run_fmpy_ssp(ssp: Path, variables: list[str], stop_time: float, step: float)
     params = []
     with zipfile.ZipFile(ssp) as z:
         for comp in find_components(ssd.system):
+            md = read_model_description(io.BytesIO(z.read(comp.source)))
+            if md.fmiVersion not in ("1.0", "2.0"):  # FMPy would load it as FMI 2.0 and fail
+                raise CosimError(
+                    f"fmpy-ssp: {comp.source} is FMI {md.fmiVersion}; FMPy's simulate_ssp loads every FMU "
+                    "as FMI 1.0 or 2.0 (export with --fmi 2)"
+                )
             # SSP 1.0 ignores bound names that match no FMU variable; FMPy would raise KeyError
-            known = {v.name for v in read_model_description(io.BytesIO(z.read(comp.source))).modelVariables}
+            known = {v.name for v in md.modelVariables}
             for binding in comp.parameterBindings:
                 for pset in binding.parameterValues:
                     params += [
@@ -133,7 +147,7 @@ def run_fmpy_ssp(ssp: Path, variables: list[str], stop_time: float, step: float)
     # a row holds the values after the step that starts at its 'time'; FMPy adds the step up, so
     # it may take one step more than n
     values = {v: np.asarray(rows[v][:n], dtype=float) for v in variables}
-    notes = ["every connector starts at 0 (FMPy does not read initial outputs)"]
+    notes = ["every connector starts at 0 (FMPy does not read initial outputs): use --target fmpy"]
     return EngineRun("fmpy-ssp", grid, values, wall, notes)
 
 

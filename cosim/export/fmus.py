@@ -18,6 +18,7 @@ FMUs are cached by content hash in ``<fmu_dir>/export/``, like :mod:`cosim.assem
 
 from __future__ import annotations
 
+import dataclasses
 import hashlib
 import json
 import os
@@ -75,6 +76,16 @@ class ExportBlock:
     outputs: tuple[ScalarVar, ...]
     description: str = ""
     tunable: bool = True
+    input_refs: tuple[tuple[int, float], ...] = ()
+    """Deviation inputs ``(index into inputs, reference)``: the FMU takes ``delta_<input>`` and the
+    model sees ``reference + delta`` (:func:`with_deviations`)."""
+    output_refs: tuple[tuple[int, float], ...] = ()
+    """Outputs also given as deviations ``delta_<output> = output - reference``: ``(index, reference)``."""
+
+
+DELTA = "delta_"
+"""Prefix of a deviation input or output (``delta_force_x``); its reference is ``reference_<name>``."""
+REFERENCE = "reference_"
 
 
 @dataclass(frozen=True)
@@ -186,6 +197,20 @@ def from_constant_unit(name: str, unit: ConstantUnit) -> ExportBlock:
     return ExportBlock(name, f, (), (), params, outs, f"constant unit {unit.name}", tunable=False)
 
 
+def with_deviations(eb: ExportBlock, inputs: dict[str, float], outputs: dict[str, float]) -> ExportBlock:
+    """``eb`` with the named inputs carried as deviations from the given references and the named
+    outputs also given as deviations (``cosim export --target fmpy``, docs/export.md)."""
+    in_index = {v.name: k for k, v in enumerate(eb.inputs)}
+    out_index = {v.name: k for k, v in enumerate(eb.outputs)}
+    for name in set(inputs) - set(in_index) | set(outputs) - set(out_index):
+        raise CosimError(f"block {eb.name}: no input or output '{name}' to carry as a deviation")
+    return dataclasses.replace(
+        eb,
+        input_refs=tuple(sorted((in_index[n], float(r)) for n, r in inputs.items())),
+        output_refs=tuple(sorted((out_index[n], float(r)) for n, r in outputs.items())),
+    )
+
+
 def content_hash(
     eb: ExportBlock, kind: Kind, experiment: tuple[float, float, float], defines: tuple[str, ...] = ()
 ) -> str:
@@ -199,6 +224,7 @@ def content_hash(
             for group in (eb.states, eb.inputs, eb.params, eb.outputs)
         ],
         "tunable": eb.tunable,
+        "deviations": [[[k, repr(r)] for k, r in refs] for refs in (eb.input_refs, eb.output_refs)],
         "kind": kind,
         "defines": list(defines),
         "experiment": [repr(x) for x in experiment],
@@ -219,10 +245,19 @@ def _variables(eb: ExportBlock, kind: Kind) -> tuple[xml.Variable, ...]:
     vr_y = vr_x0 + nx
     vr_dx = vr_y + ny
     vr_st = vr_dx + nx
+    vr_ur = vr_st + 3
+    vr_yr = vr_ur + len(eb.input_refs)
+    vr_yd = vr_yr + len(eb.output_refs)
     V = xml.Variable
     out = [V("time", 0, "time", "s", "simulation time")]
     out += [V(s.name, vr_x + k, "state", s.unit, s.description) for k, s in enumerate(eb.states)]
-    out += [V(s.name, vr_u + k, "input", s.unit, s.description, s.start) for k, s in enumerate(eb.inputs)]
+    coded = {k for k, _ in eb.input_refs}
+    out += [
+        V(f"{DELTA}{s.name}", vr_u + k, "input", s.unit, f"{s.name} - {REFERENCE}{s.name}", 0.0)
+        if k in coded
+        else V(s.name, vr_u + k, "input", s.unit, s.description, s.start)
+        for k, s in enumerate(eb.inputs)
+    ]
     out += [
         V(s.name, vr_p + k, "parameter", s.unit, s.description, s.start, eb.tunable)
         for k, s in enumerate(eb.params)
@@ -247,6 +282,29 @@ def _variables(eb: ExportBlock, kind: Kind) -> tuple[xml.Variable, ...]:
     ]
     if kind != "me2":
         out += [V(n, vr_st + k, "stat", "", d) for k, (n, d) in enumerate(xml.STATS)]
+    for base, refs, group in ((vr_ur, eb.input_refs, eb.inputs), (vr_yr, eb.output_refs, eb.outputs)):
+        out += [
+            V(
+                f"{REFERENCE}{group[i].name}",
+                base + j,
+                "parameter",
+                group[i].unit,
+                f"reference of {DELTA}{group[i].name} (the consistent initial value)",
+                r,
+                False,
+            )
+            for j, (i, r) in enumerate(refs)
+        ]
+    out += [
+        V(
+            f"{DELTA}{eb.outputs[i].name}",
+            vr_yd + j,
+            "output",
+            eb.outputs[i].unit,
+            f"{eb.outputs[i].name} - {REFERENCE}{eb.outputs[i].name}",
+        )
+        for j, (i, _) in enumerate(eb.output_refs)
+    ]
     return tuple(out)
 
 
@@ -281,6 +339,9 @@ def _dependencies(
         vr_dx + r: tuple(sorted([vr_x + int(c) for c in d_x[r]] + [vr_u + int(c) for c in d_u[r]]))
         for r in range(nx)
     }
+    vr_yd = vr_dx + nx + 3 + len(eb.input_refs) + len(eb.output_refs)
+    for j, (i, _) in enumerate(eb.output_refs):  # a deviation output depends on what its output does
+        out_u[vr_yd + j], out_x[vr_yd + j] = out_u[vr_y + i], out_x[vr_y + i]
     return out_u, out_x, der
 
 
@@ -288,7 +349,8 @@ def _config_h(
     eb: ExportBlock, kind: Kind, cname: str, token: str, rtol: float, variables: tuple[xml.Variable, ...]
 ) -> str:
     nx, nu, npar, ny = len(eb.states), len(eb.inputs), len(eb.params), len(eb.outputs)
-    nvr = 1 + 3 * nx + nu + npar + ny + 3
+    nud, nyd = len(eb.input_refs), len(eb.output_refs)
+    nvr = 1 + 3 * nx + nu + npar + ny + 3 + nud + 2 * nyd
     start = [0.0] * nvr
     for v in variables:
         if v.start is not None:
@@ -311,8 +373,12 @@ def _config_h(
         f'#define INSTANTIATION_TOKEN "{token}"',
         "#define FMU_KIND_ME" if kind == "me2" else "#define FMU_KIND_CS",
         f"static const double START[{nvr}] = {{\n  {values}}};",
-        "",
     ]
+    for macro, array, refs in (("NUD", "UD_INDEX", eb.input_refs), ("NYD", "YD_INDEX", eb.output_refs)):
+        if refs:  # deviation ports (cosim_core.h); none: the FMU as without them
+            lines += [f"#define {macro} {len(refs)}"]
+            lines += [f"static const int {array}[{len(refs)}] = {{{', '.join(str(i) for i, _ in refs)}}};"]
+    lines.append("")
     return "\n".join(lines)
 
 
@@ -436,13 +502,21 @@ def export_block(
     return target, digest
 
 
-def _ports(ports: dict[str, Any], starts: dict[str, np.ndarray] | None = None) -> tuple[PortSpec, ...]:
+def _ports(
+    ports: dict[str, Any], starts: dict[str, np.ndarray] | None = None, coded: frozenset[str] = frozenset()
+) -> tuple[PortSpec, ...]:
+    """The ports; a port whose scalars are all in ``coded`` is the deviation port ``delta_<port>``."""
     starts = starts or {}
     out = []
     for name, port in ports.items():
         fixed = starts.get(name)
         start = None if fixed is None else tuple(float(v) for v in np.asarray(fixed, dtype=float).reshape(-1))
-        out.append(PortSpec(name, port.unit, tuple(port.names), start))
+        if set(port.names) <= coded:
+            out.append(PortSpec(f"{DELTA}{name}", port.unit, tuple(f"{DELTA}{n}" for n in port.names), start))
+        elif set(port.names) & coded:
+            raise CosimError(f"port '{name}': deviations must cover the whole port")
+        else:
+            out.append(PortSpec(name, port.unit, tuple(port.names), start))
     return tuple(out)
 
 
@@ -467,8 +541,17 @@ def unit_block(assembly: Assembly, unit: Any) -> ExportBlock:
     )
 
 
-def export_assembly_fmus(assembly: Assembly, kind: Kind, out_dir: Path | str) -> list[ExportedFMU]:
-    """One FMU of ``kind`` per unit of ``assembly``, copied to ``out_dir/<unit>.fmu``."""
+Deviations = dict[str, tuple[dict[str, float], dict[str, float]]]
+"""``unit -> (input scalar -> reference, output scalar -> reference)`` (:func:`with_deviations`)."""
+
+
+def export_assembly_fmus(
+    assembly: Assembly, kind: Kind, out_dir: Path | str, deviations: Deviations | None = None
+) -> list[ExportedFMU]:
+    """One FMU of ``kind`` per unit of ``assembly``, copied to ``out_dir/<unit>.fmu``.
+
+    ``deviations``: the units' scalars carried as deviations from references (whole ports):
+    their input ports become ``delta_<port>`` and their output ports get a ``delta_<port>`` twin."""
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     settings = assembly.settings
@@ -476,6 +559,9 @@ def export_assembly_fmus(assembly: Assembly, kind: Kind, out_dir: Path | str) ->
     exported = []
     for unit in assembly.units:
         eb = unit_block(assembly, unit)
+        in_refs, out_refs = (deviations or {}).get(unit.name, ({}, {}))
+        if in_refs or out_refs:
+            eb = with_deviations(eb, in_refs, out_refs)
         path, digest = export_block(eb, kind, float(settings.stop_time), float(settings.step), rtol)
         dest = out / f"{unit.name}.fmu"
         shutil.copyfile(path, dest)
@@ -484,6 +570,18 @@ def export_assembly_fmus(assembly: Assembly, kind: Kind, out_dir: Path | str) ->
         params += [
             ParamSpec(f"{s.name}_start", s.start, s.unit, f"initial value of {s.name}") for s in eb.states
         ]
+        for refs, group in ((eb.input_refs, eb.inputs), (eb.output_refs, eb.outputs)):
+            params += [
+                ParamSpec(
+                    f"{REFERENCE}{group[i].name}", r, group[i].unit, f"reference of {DELTA}{group[i].name}"
+                )
+                for i, r in refs
+            ]
+        out_ports = _ports(unit.outputs_)
+        if out_refs:
+            out_ports += tuple(
+                p for p in _ports(unit.outputs_, coded=frozenset(out_refs)) if p.name.startswith(DELTA)
+            )
         stateful = bool(eb.states)
         exported.append(
             ExportedFMU(
@@ -492,8 +590,8 @@ def export_assembly_fmus(assembly: Assembly, kind: Kind, out_dir: Path | str) ->
                 path=dest,
                 model_identifier=_c_name(f"{eb.name}_{kind}"),
                 fmi_version="3.0" if kind == "cs3" else "2.0",
-                inputs=_ports(unit.inputs, starts),
-                outputs=_ports(unit.outputs_),
+                inputs=_ports(unit.inputs, starts, frozenset(in_refs)),
+                outputs=out_ports,
                 parameters=tuple(params),
                 rtol=rtol if stateful and kind != "me2" else 0.0,
                 atol=rtol if stateful and kind != "me2" else 0.0,

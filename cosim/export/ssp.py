@@ -62,6 +62,10 @@ OSP_ANNOTATION = "com.opensimulationplatform"
 SSD_FILE = "SystemStructure.ssd"
 FMI_KINDS = {"2": "cs2", "3": "cs3"}
 """``cosim export --fmi``: the co-simulation FMU kind of :mod:`cosim.export.fmus` inside the SSP."""
+TARGETS = ("any", "fmpy")
+"""``cosim export --target``: ``any`` connects the FMUs' own variables; ``fmpy`` connects
+deviations from the consistent initial values (``delta_<name>``), for importers that start every
+connection at 0 (FMPy's ``simulate_ssp``); it runs in every engine (docs/export.md)."""
 _SI_BASE = {"m": "m", "kg": "kg", "s": "s", "A": "A", "K": "K", "rad": "rad"}
 
 
@@ -98,6 +102,7 @@ class Experiment:
     scene_name: str = ""
     scene_text: str = ""
     fmi_kind: str = "cs2"
+    target: str = "any"
     algebraic: tuple[str, ...] = ()
     """The units without states (magnetic block, fixed magnets): our master refreshes them instead of stepping them."""
 
@@ -181,11 +186,18 @@ def _experiment(root: etree._Element, exp: Experiment) -> None:
     etree.SubElement(alg, _q(OSP, "FixedStepAlgorithm"), baseStepSize=_num(s.step))
     ours = etree.SubElement(anns, _q(SSC, "Annotation"), type=COSIM_ANNOTATION)
     run = etree.SubElement(
-        ours, _q(COSIM, "Run"), scene=exp.scene_name, fmuKind=exp.fmi_kind, algebraic=" ".join(exp.algebraic)
+        ours,
+        _q(COSIM, "Run"),
+        scene=exp.scene_name,
+        fmuKind=exp.fmi_kind,
+        target=exp.target,
+        algebraic=" ".join(exp.algebraic),
     )
     master = etree.SubElement(run, _q(COSIM, "Master"))
     for f in dataclasses.fields(s):
         value = getattr(s, f.name)
+        if value is None:  # the default (extrapolation): left out, as in the scene
+            continue
         if isinstance(value, tuple):
             text = " ".join(value)
         elif isinstance(value, bool):
@@ -331,12 +343,17 @@ def initial_inputs(assembly: Assembly, settings: MasterSettings) -> dict[str, di
 
 
 def scalar_connections(assembly: Assembly, fmus: list[Any]) -> list[tuple[str, str, str, str]]:
-    """Every port connection of the assembly as scalar FMU-variable connections."""
+    """Every port connection of the assembly as scalar FMU-variable connections (between the
+    deviation ports ``delta_<port>`` where the FMUs have them)."""
+    from cosim.export.fmus import DELTA
+
     by_unit = {f.unit: f for f in fmus}
     out = []
     for c in assembly.connections:
-        src = {p.name: p for p in by_unit[c.src_unit].outputs}[c.src_port]
-        dst = {p.name: p for p in by_unit[c.dst_unit].inputs}[c.dst_port]
+        srcs = {p.name: p for p in by_unit[c.src_unit].outputs}
+        dsts = {p.name: p for p in by_unit[c.dst_unit].inputs}
+        src = srcs.get(f"{DELTA}{c.src_port}") or srcs[c.src_port]
+        dst = dsts.get(f"{DELTA}{c.dst_port}") or dsts[c.dst_port]
         if len(src.variables) != len(dst.variables):
             raise CosimError(
                 f"SSP export: {c.src_unit}.{c.src_port} ({len(src.variables)}) and "
@@ -346,6 +363,25 @@ def scalar_connections(assembly: Assembly, fmus: list[Any]) -> list[tuple[str, s
     return out
 
 
+def deviations(
+    assembly: Assembly, initial: dict[str, dict[str, float]]
+) -> dict[str, tuple[dict[str, float], dict[str, float]]]:
+    """The references of ``--target fmpy``: every connected input and every connected output,
+    at its consistent initial value (``initial``: :func:`initial_inputs`).
+
+    A connection then carries ``output - reference``, which is 0 at the start time: an importer
+    that starts every connection at 0 hands each FMU its consistent initial inputs."""
+    units = {u.name: u for u in assembly.units}
+    out: dict[str, tuple[dict[str, float], dict[str, float]]] = {u: ({}, {}) for u in units}
+    for c in assembly.connections:
+        src = units[c.src_unit].outputs_[c.src_port].names
+        dst = units[c.dst_unit].inputs[c.dst_port].names
+        for a, b in zip(src, dst, strict=True):
+            # the input's consistent initial value is its source's initial output
+            out[c.dst_unit][0][b] = out[c.src_unit][1][a] = initial[c.dst_unit][b]
+    return {u: refs for u, refs in out.items() if refs[0] or refs[1]}
+
+
 def export_ssp(
     scene: str | Path | Scene,
     out: str | Path,
@@ -353,11 +389,13 @@ def export_ssp(
     overrides: dict[str, Any] | None = None,
     stop_time: float | None = None,
     step: float | None = None,
+    target: str = "any",
 ) -> Path:
     """Export ``scene`` (a bundled name, a file or a loaded scene) as the SSP archive ``out``.
 
     ``fmi``: ``"2"`` (FMI 2.0 co-simulation FMUs, the default) or ``"3"``; ``stop_time`` and
-    ``step`` [s] override the scene's default experiment.  Returns the path written."""
+    ``step`` [s] override the scene's default experiment; ``target``: one of :data:`TARGETS`.
+    Returns the path written."""
     from cosim.assembly import builder
     from cosim.config import scene as scene_mod
     from cosim.export import fmus as fmus_mod
@@ -365,6 +403,8 @@ def export_ssp(
 
     if fmi not in FMI_KINDS:
         raise CosimError(f"--fmi must be one of {', '.join(FMI_KINDS)}, got '{fmi}'")
+    if target not in TARGETS:
+        raise CosimError(f"--target must be one of {', '.join(TARGETS)}, got '{target}'")
     if Path(out).suffix != ".ssp":
         raise CosimError(f"{out}: an SSP archive must end in .ssp")
     sc = scene if isinstance(scene, scene_mod.Scene) else scene_mod.load(scene, overrides)
@@ -376,9 +416,13 @@ def export_ssp(
         settings.step = float(step)
     kind = FMI_KINDS[fmi]
     with tempfile.TemporaryDirectory(prefix="cosim-ssp-") as tmp:
-        exported = fmus_mod.export_assembly_fmus(assembly, kind, Path(tmp))  # type: ignore[arg-type]
         initial = initial_inputs(assembly, settings)
+        devs = deviations(assembly, initial) if target == "fmpy" else None
+        exported = fmus_mod.export_assembly_fmus(assembly, kind, Path(tmp), devs)  # type: ignore[arg-type]
+        if devs:  # a deviation input starts at 0: its reference is the consistent initial value
+            initial = {u: v | {f"{fmus_mod.DELTA}{n}": 0.0 for n in v} for u, v in initial.items()}
         components = [_from_exported(f, initial[f.unit]) for f in exported]
+        connections = scalar_connections(assembly, exported)
         experiment = Experiment(
             settings=settings,
             monitors=tuple(assembly.monitors),
@@ -386,9 +430,10 @@ def export_ssp(
             scene_name=sc.name,
             scene_text=sc.text,
             fmi_kind=kind,
+            target=target,
             algebraic=tuple(f.unit for f in exported if not f.stateful),
         )
-        return write_ssp(Path(out), sc.name, components, scalar_connections(assembly, exported), experiment)
+        return write_ssp(Path(out), sc.name, components, connections, experiment)
 
 
 __all__ = [

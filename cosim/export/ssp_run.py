@@ -15,7 +15,8 @@ defaults, the default experiment's stop time and, if present, the
 archive is compared with (libcosim, ecos, FMPy's SSP runner): every unit's
 outputs are sampled only after its ``doStep`` (no consistent-output pass for
 direct-feedthrough units), so the output of an algebraic FMU reaches the next
-unit one macro step later, as it does there.
+unit one macro step later, as it does there; and every input is held over the
+macro step (extrapolation 0, whatever the archive's settings say).
 """
 
 from __future__ import annotations
@@ -168,8 +169,8 @@ def _settings(path: Path, root: etree._Element) -> tuple[MasterSettings, list[Li
                     setattr(settings, f.name, tuple(text.split()))
                 elif isinstance(current, bool):
                     setattr(settings, f.name, text == "true")
-                else:
-                    setattr(settings, f.name, type(current)(text))
+                else:  # None: the default extrapolation, an int when set
+                    setattr(settings, f.name, int(text) if current is None else type(current)(text))
             for m in run.iterfind("cosim:LimitMonitor", NS):
                 monitors.append(
                     LimitMonitor(
@@ -352,6 +353,10 @@ def run_result(
     return result[0], {u.name: u for u in result[1]}
 
 
+MONOLITHIC_IN_SSP = "jacobi"
+"""What an archive exported from a scene with ``algorithm = "monolithic"`` runs with."""
+
+
 def _run_settings(
     system: SspSystem, algorithm: str | None, step: float | None, stop_time: float | None
 ) -> MasterSettings:
@@ -361,7 +366,17 @@ def _run_settings(
     if algorithm is not None:
         if algorithm not in ALGORITHMS:
             raise CosimError(f"unknown algorithm '{algorithm}' (expected {', '.join(ALGORITHMS)})")
+        if algorithm == "monolithic":
+            raise CosimError(
+                f"{system.name}: algorithm 'monolithic' integrates model-exchange FMUs as one system; an SSP archive "
+                f"holds co-simulation FMUs (expected one of {', '.join(a for a in ALGORITHMS if a != 'monolithic')})"
+            )
         s.algorithm = algorithm
+    elif s.algorithm == "monolithic":
+        # The scene asked for one system (abduction, adduction, hand shaping: their mirror symmetry needs
+        # every unit advanced alike).  Co-simulation FMUs cannot be integrated together; Jacobi is the
+        # co-simulation algorithm that treats every unit alike (docs/export.md, "cosim run FILE.ssp").
+        s.algorithm = MONOLITHIC_IN_SSP
     for name, value in (("step", step), ("stop_time", stop_time)):
         if value is not None:
             if not value > 0:
@@ -378,6 +393,8 @@ def _run_settings(
 def _run(system: SspSystem, s: MasterSettings, engine_like: bool) -> tuple[Any, list[Any]]:
     from cosim.master import global_tolerance
 
+    if engine_like:  # the engines hold every input over the macro step
+        s.extrapolation = 0
     asm = assemble(system, engine_like=engine_like)
     try:
         result = global_tolerance.run(asm.units, asm.connections, s, asm.fixed_inputs, system.monitors)
@@ -400,8 +417,10 @@ def run(
     from cosim.assembly import builder, results
 
     system = read(path)
+    requested = algorithm if algorithm is not None else system.settings.algorithm
     s = _run_settings(system, algorithm, step, stop_time)
     result, _ = _run(system, s, engine_like)
+    s.extrapolation = result.extrapolation  # the default resolved: what ran
     attrs = {
         "scene_name": system.name,
         "scene_source": str(Path(path)),
@@ -409,6 +428,7 @@ def run(
         "ssp_fmu_kind": system.fmu_kind,
         "ssp_engine_like": int(engine_like),
         "algorithm": s.algorithm,
+        "algorithm_requested": requested,
         "macro_step": s.step,
         "stop_time": s.stop_time,
         "versions": builder.versions(),

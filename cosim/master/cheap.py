@@ -2,9 +2,11 @@
 
 When a fixed-step run has nothing to couple (no connections, no inputs, no algebraic units, no
 limit monitors) and uses the explicit coupling with the zero-order hold, a macro step is: step
-every unit and read its outputs.  :class:`FastSteps` does exactly that per step, writing the
-outputs straight into a block of recorded rows (``outputs_into`` where a unit has it), and does
-the bookkeeping once per block of :data:`BLOCK` steps: the divergence check (the first bad row
+every unit and read its outputs.  :class:`FastSteps` does exactly that per step, in a loop of
+its own over the steps between two that the general path takes (the sampled error estimate),
+writing the outputs straight into a block of recorded rows (a co-simulation FMU's ``get``
+writes into the row itself: ``fast_step``), and does the bookkeeping once per block of
+:data:`BLOCK` steps: the divergence check (the first bad row
 is reported at its time, the rows before it are recorded, as on the general path), the running
 output peaks of the error scales, the records and the master's history.  The general path
 (:meth:`Master._advance`) computes the same outputs here, a zero coupling estimate and the same
@@ -44,16 +46,28 @@ def applies(m: Master) -> bool:
     )
 
 
-def _reader(u: Any, rows: np.ndarray, sl: slice) -> Callable[[int], None]:
-    """``read(i)``: the outputs of ``u`` into ``rows[i, sl]`` (``outputs_into`` where it has one)."""
+def _stepper(u: Any, rows: np.ndarray, sl: slice) -> Callable[[float, float, int], None]:
+    """``step(t, h, i)``: one macro step of ``u`` from ``t``, its outputs into ``rows[i, sl]``
+    (the unit's own ``fast_step`` where it has one, else ``step`` and ``outputs_into``/``outputs``)."""
+    fast = getattr(u, "fast_step", None)
+    bound = fast(rows, sl) if fast is not None else None
+    if bound is not None:
+        return bound
+    advance = u.step
     into = getattr(u, "outputs_into", None)
     if into is not None:
-        return lambda i: into(rows[i, sl])
 
-    def read(i: int) -> None:
+        def step_into(t: float, h: float, i: int) -> None:
+            advance(t, h)
+            into(rows[i, sl])
+
+        return step_into
+
+    def step(t: float, h: float, i: int) -> None:
+        advance(t, h)
         rows[i, sl] = u.outputs()
 
-    return read
+    return step
 
 
 class FastSteps:
@@ -62,38 +76,42 @@ class FastSteps:
     def __init__(self, m: Master, records_t: list[float], records: list[np.ndarray], n_steps: int) -> None:
         self.m, self.records_t, self.records, self.n_steps = m, records_t, records, n_steps
         self.rows = np.empty((BLOCK, len(m._Y)))
-        self.ks: list[int] = []
-        self.h = m.settings.step
-        self.calls: list[tuple[Callable[[float, float], None], Callable[[int], None]]] = []
-        rows = self.rows
-        for u in m.stateful:
-            sl = m._yslice[u.name]
-            fast = getattr(u, "fast_calls", None)
-            bound = fast(rows, sl) if fast is not None else None
-            if bound is None:  # the protocol: step, then outputs into row i
-                bound = (u.step, _reader(u, rows, sl))
-            self.calls.append(bound)
+        self.k0 = 0  # the first step of the block
+        self.n = 0  # steps in the block (consecutive: the general path flushes it first)
+        self.t0, self.h = m.settings.start_time, m.settings.step
+        self.steppers = [_stepper(u, self.rows, m._yslice[u.name]) for u in m.stateful]
 
-    def step(self, k: int, t: float) -> None:
-        """Macro step ``k`` from ``t``, its outputs into the next row of the block."""
-        ks = self.ks
-        i = len(ks)
-        h = self.h
-        for advance, read in self.calls:
-            advance(t, h)
-            read(i)
-        ks.append(k)
-        if i + 1 == BLOCK:
-            self.flush()
+    def run(self, k: int, k_end: int) -> int:
+        """Macro steps ``k .. k_end - 1`` (each from ``t0 + k h``), their outputs into the block's
+        rows; returns ``k_end``."""
+        t0, h, steppers = self.t0, self.h, self.steppers
+        if not self.n:
+            self.k0 = k
+        i = self.n
+        only = steppers[0] if len(steppers) == 1 else None
+        while k < k_end:
+            t = t0 + k * h
+            if only is not None:
+                only(t, h, i)
+            else:
+                for step in steppers:
+                    step(t, h, i)
+            k += 1
+            i += 1
+            self.n = i
+            if i == BLOCK:
+                self.flush()
+                self.k0, i = k, 0
+        return k_end
 
     def flush(self) -> None:
         """Check, record and account for the buffered steps."""
-        n = len(self.ks)
+        n = self.n
         if not n:
             return
         m, s = self.m, self.m.settings
-        t0, h = s.start_time, s.step
-        times = [t0 + (k + 1) * h for k in self.ks]  # the end of each step, t0 + k h as everywhere
+        ks = np.arange(self.k0, self.k0 + n)
+        times = self.t0 + (ks + 1) * self.h  # the end of each step, t0 + k h as everywhere
         block = self.rows[:n]
         mag = np.abs(block)
         good = n
@@ -105,16 +123,14 @@ class FastSteps:
         if good:
             np.maximum(m._yscale.peak, mag[:good].max(axis=0), out=m._yscale.peak)
             c.smallest, c.largest = min(c.smallest, self.h), max(c.largest, self.h)
-            every = s.record_every
-            for j in range(good):
-                k = self.ks[j]
-                if (k + 1) % every == 0 or k + 1 == self.n_steps:
-                    self.records_t.append(times[j])
-                    self.records.append(block[j].copy())
+            end = ks[:good] + 1
+            keep = (end % s.record_every == 0) | (end == self.n_steps)
+            self.records_t.extend(times[:good][keep].tolist())
+            self.records.extend(block[:good][keep].copy())  # rows of one copy
             m._Y[:] = block[good - 1]
-            m._hist = [(times[good - 1], m._Y.copy(), np.zeros(0))]
-        t_bad = times[good] if good < n else 0.0
-        self.ks.clear()
+            m._hist = [(float(times[good - 1]), m._Y.copy(), np.zeros(0))]
+        t_bad = float(times[good]) if good < n else 0.0
+        self.n = 0
         if good < n:
             m._Y[:] = block[good]
             m._check_stateful(t_bad)  # raises with the unit, the output and the time

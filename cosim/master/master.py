@@ -12,7 +12,11 @@ Every algorithm is described with its equations in ``docs/numerics.md``; in shor
   ``k = 0`` is the zero-order hold).  ``U*`` is computed from the outputs: in
   **Jacobi** from every unit's outputs extrapolated to ``t+h`` (order ``k``),
   in **Gauss-Seidel** from the outputs the units earlier in ``order`` have
-  already produced at ``t+h`` and the others extrapolated.
+  already produced at ``t+h`` and the others extrapolated.  Left out, ``k`` is
+  :data:`~cosim.master.settings.DEFAULT_EXTRAPOLATION` (2) for the explicit coupling of coupled
+  units and 0 otherwise (:meth:`MasterSettings.resolved`; ``Result.extrapolation`` says which ran).
+  Until ``k + 1`` communication points exist the step is iterated, or, where a unit cannot roll
+  back, taken at the order the points allow.
 * **Iterated coupling** (``*-iterated``: fixed point; ``newton``): every unit is
   rolled back to ``t`` and the step repeated until the coupling residual
   ``R = G(Y(U*)) - U*`` is below ``coupling_tolerance`` (normalised by the port
@@ -44,7 +48,7 @@ import numpy as np
 from cosim.core import quantities
 from cosim.core.algorithms import InputPolynomial, PortScale, lagrange_weights
 from cosim.errors import CosimError, SimulationError
-from cosim.master import adaptive, capabilities, cheap, error_estimate, monolithic
+from cosim.master import adaptive, capabilities, cheap, error_estimate, monolithic, newton
 from cosim.master.settings import Connection, LimitMonitor, MasterSettings
 from cosim.units import Unit
 
@@ -70,6 +74,7 @@ class Result:
     stats: dict[str, Any] = field(default_factory=dict)
     events: dict[str, float] = field(default_factory=dict)
     algorithm: str = ""  # the algorithm that ran ("auto" resolved)
+    extrapolation: int = 0  # the extrapolation order that ran (the default resolved)
 
 
 @dataclass
@@ -120,7 +125,6 @@ class Master:
         monitors: list[LimitMonitor] | None = None,
     ) -> None:
         settings.check()
-        capabilities.check(units, settings)
         self.monitors = list(monitors or [])
         self.events: dict[str, float] = {}
         self.units = {u.name: u for u in units}
@@ -185,6 +189,13 @@ class Master:
             auto_mono = monolithic.chooses_monolithic(self)
             self.algorithm = "monolithic" if auto_mono else monolithic.FALLBACK
             self._coupling, self._gs = ("monolithic", False) if auto_mono else ("explicit", True)
+        coupled = any(self._sources[u.name] for u in self.stateful)
+        self.settings = settings = settings.resolved(self._coupling, coupled)
+        capabilities.check(units, settings)
+        self._x = int(settings.extrapolation or 0)  # the extrapolation order that runs
+        # the start-up of extrapolation (too few communication points yet) iterates where every unit
+        # can roll back, else it steps explicitly at the order the points allow (docs/numerics.md)
+        self._rollback = all(getattr(u, "can_rollback", True) for u in self.stateful)
         self.extra_stats: dict[str, int] = {}  # counters of the monolithic system
         self.coupling_estimate: error_estimate.SampledDoubling | None = None  # fixed-step runs
 
@@ -256,26 +267,6 @@ class Master:
             self._gather(unit)
         return self._U
 
-    def _network_jacobian(self) -> np.ndarray:
-        """``∂G/∂Y`` at the current network values (chain rule through the algebraic units)."""
-        ny = len(self._Y)
-        d: dict[str, np.ndarray] = {}
-
-        def input_rows(unit: Unit) -> np.ndarray:
-            J = np.zeros((unit.n_inputs, ny))
-            for dst, src, sl in self._sources[unit.name]:
-                if src in self._yslice:  # a stateful unit: identity on its slice of Y
-                    ys = self._yslice[src]
-                    J[np.arange(unit.n_inputs)[dst], np.arange(ys.start, ys.stop)[sl]] = 1.0
-                elif src in d:  # an algebraic unit
-                    J[dst] = d[src][sl]
-                # constants: zero rows
-            return J
-
-        for unit in self.algebraic:
-            d[unit.name] = unit.jacobian() @ input_rows(unit)  # type: ignore[attr-defined]
-        return np.vstack([input_rows(u) for u in self.stateful]) if self.stateful else np.zeros((0, ny))
-
     def _poly(self, t: float, h: float, inv: np.ndarray, end: np.ndarray, past: list[np.ndarray]) -> Any:
         values = np.vstack([end, *past]) if past else end[None, :]
         return InputPolynomial(t, h, inv @ values, inv[:, 0].copy())
@@ -331,12 +322,11 @@ class Master:
 
     def _advance(self, t: float, h: float) -> _Step:
         """Advance every unit from ``t`` (the last history point) to ``t + h``."""
-        s = self.settings
         avail = len(self._hist)
-        kx = min(s.extrapolation, avail - 1)  # order of the output extrapolation to t + h
-        startup = kx < s.extrapolation  # too few communication points yet: iterate instead
+        kx = min(self._x, avail - 1)  # order of the output extrapolation to t + h
+        startup = kx < self._x and self._rollback  # too few points yet: iterate
         iterated = self._coupling != "explicit" or startup
-        k = min(s.extrapolation, avail) if iterated else kx  # past points of the input polynomials
+        k = min(self._x, avail) if iterated else kx  # past points of the input polynomials
         t_last, Y_last, U_last = self._hist[-1]
         if kx:
             pts = self._hist[-(kx + 1) :]
@@ -400,7 +390,7 @@ class Master:
                 break
             self._restore(saved)
             if self._coupling == "newton":
-                Ustar = self._newton_update(t, h, k, inv, Ustar, Ucons, residual > 0.5 * r_prev)
+                Ustar = newton.update(self, t, h, k, inv, Ustar, Ucons, residual > 0.5 * r_prev)
                 self._step_units(t, h, k, inv, Ustar, False, Yext)
             elif self._gs:
                 self._step_units(t, h, k, inv, Ustar, True, self._Y.copy())
@@ -411,35 +401,6 @@ class Master:
             iterations += 1
         self._discard(saved)
         return Ustar, iterations, converged, residual
-
-    def _newton_update(
-        self,
-        t: float,
-        h: float,
-        k: int,
-        inv: np.ndarray,
-        Ustar: np.ndarray,
-        Ucons: np.ndarray,
-        slow: bool,
-    ) -> np.ndarray:
-        """``U* - (G_Y S - I)^{-1} (G(Y) - U*)``, ``S`` reused while Newton converges fast."""
-        GY = self._network_jacobian()
-        key = (h, inv.tobytes())
-        if self._S is None or self._S[0] != key or slow:
-            past = self._hist[-k:][::-1] if k else []
-            S = np.zeros((len(self._Y), len(self._U)))
-            for unit in self.stateful:
-                us, ys = self._uslice[unit.name], self._yslice[unit.name]
-                poly = self._poly(t, h, inv, Ustar[us], [p[2][us] for p in past])
-                S[ys, us] = unit.step_sensitivity(t, h, poly)
-            self._S = (key, S)
-            self._n.jacobian_updates += 1
-        J = GY @ self._S[1] - np.eye(len(self._U))
-        try:
-            delta = np.linalg.solve(J, Ucons - Ustar)
-        except np.linalg.LinAlgError:
-            delta = -(Ucons - Ustar)  # singular: fall back to a fixed-point update
-        return Ustar - delta
 
     # ------------------------------------------------------------------ checks and monitors
 
@@ -536,7 +497,7 @@ class Master:
         iterated or adaptive step rolls back and restarts anyway)."""
         s = self.settings
         explicit = self._coupling == "explicit" and not s.adaptive
-        return s.cvode_history and s.extrapolation > 0 and explicit
+        return s.cvode_history and self._x > 0 and explicit
 
     def start(self) -> None:
         """Initialise every unit at the start time and make outputs and inputs consistent."""
@@ -577,7 +538,7 @@ class Master:
             if self.algorithm == "monolithic":
                 status = monolithic.run(self, n_steps, records_t, records)
             elif s.adaptive:
-                status = self._run_adaptive(n_steps, records_t, records)
+                status = adaptive.run(self, n_steps, records_t, records)
             else:
                 status = self._run_fixed(n_steps, records_t, records)
         except SimulationError as exc:
@@ -611,23 +572,23 @@ class Master:
         s = self.settings
         h = s.step
         # the sampled step of 2h rolls every unit back: none with a unit that cannot roll back
-        rollback = all(getattr(u, "can_rollback", True) for u in self.stateful)
-        sampler = error_estimate.SampledDoubling(
-            n_steps, s.extrapolation + 1, s.error_samples if rollback else 0
-        )
+        rollback = self._rollback
+        sampler = error_estimate.SampledDoubling(n_steps, self._x + 1, s.error_samples if rollback else 0)
         self.coupling_estimate = sampler
         pending: np.ndarray | None = None  # outputs of the sampled step of 2h, compared after two of h
         # nothing to couple: the per-step fast path (cosim.master.cheap), flushed before the general one
         fast = cheap.FastSteps(self, records_t, records, n_steps) if cheap.applies(self) else None
-        sampled = set(range(0, n_steps - 1, sampler.every)) if fast and sampler.every else set()
-        for k in range(n_steps):
-            t = s.start_time + k * h
-            t_next = s.start_time + (k + 1) * h
+        sampled = sorted(range(0, n_steps - 1, sampler.every)) if fast and sampler.every else []
+        k = -1
+        while k + 1 < n_steps:
+            k += 1
             if fast is not None:
-                if pending is None and k not in sampled:
-                    fast.step(k, t)
+                if pending is None and k not in sampled:  # the fast loop up to the next sampled step
+                    k = fast.run(k, next((j for j in sampled if j > k), n_steps)) - 1
                     continue
                 fast.flush()
+            t = s.start_time + k * h
+            t_next = s.start_time + (k + 1) * h
             if sampler.due(k):
                 pending = error_estimate.double_step(self, t, h)
             self._accept(t_next, h, self._advance(t, h))
@@ -640,83 +601,6 @@ class Master:
         if fast is not None:
             fast.flush()
         return "ok"
-
-    # ------------------------------------------------------------------ adaptive macro step
-
-    def _attempt(self, t: float, H: float, t_half: float, saved: dict[str, Any]) -> adaptive.Attempt:
-        """Try one step of ``H`` from ``t`` (``t_half``: its midpoint on the grid; ``saved``: the
-        units' states at ``t``)."""
-        s = self.settings
-        try:
-            if s.error_estimate == "doubling":
-                big = self._advance(t, H)
-                out_big = self._outputs_vector()
-                self._restore(saved)
-                first = self._advance(t, H / 2)
-                self._push(t_half, first)
-                second = self._advance(t_half, H / 2)
-                out = self._outputs_vector()
-                ny = len(self._Y)
-                err = max(
-                    self._yscale.norm(out[:ny] - out_big[:ny], out[:ny], out_big[:ny]),
-                    self._ascale.norm(out[ny:] - out_big[ny:], out[ny:], out_big[ny:]),
-                )
-                converged = big.converged and first.converged and second.converged
-                attempt = adaptive.Attempt(err, converged, None, [(t_half, first), (t + H, second)])
-            else:
-                one = self._advance(t, H)
-                attempt = adaptive.Attempt(one.estimate, one.converged, None, [(t + H, one)])
-        except SimulationError as exc:
-            attempt = adaptive.Attempt(math.inf, False, exc, [])
-        return attempt
-
-    def _run_adaptive(self, n_steps: int, records_t: list[float], records: list[np.ndarray]) -> str:
-        s = self.settings
-        g = adaptive.grid(s)
-        m_end = n_steps * g.n_max
-        nq, m = g.n_cap, 0
-        n = self._n
-        while m < m_end:
-            t = s.start_time + m * g.q
-            H = nq * g.q
-            hist_before = list(self._hist)
-            saved = self._save()
-            sweeps_before = n.sweeps
-            a = self._attempt(t, H, s.start_time + (m + nq // 2) * g.q, saved)
-            if (a.err <= s.tolerance and a.converged) or nq <= g.n_min:
-                self._discard(saved)
-                if a.failure is not None:
-                    raise a.failure
-                self._accept_attempt(t, H, a, hist_before)
-                m += nq
-                t_now = s.start_time + m * g.q
-                if self.monitors and self._watch(t_now):
-                    records_t.append(t_now)
-                    records.append(self.record())
-                    return "stopped"
-                if m % g.n_max == 0:
-                    records_t.append(s.start_time + (m // g.n_max) * s.step)
-                    records.append(self.record())
-                nq = adaptive.grow(nq, m, a.err, s.tolerance, g)
-            else:
-                self._restore(saved)
-                self._discard(saved)
-                self._hist = hist_before
-                n.rejected += 1
-                n.rejected_sweeps += n.sweeps - sweeps_before
-                nq = adaptive.shrink(nq, a.err, s.tolerance, g)
-        return "ok"
-
-    def _accept_attempt(self, t: float, H: float, a: adaptive.Attempt, hist_before: list[Any]) -> None:
-        """Accept the attempted step's sub-steps (counting the step once, with its estimate)."""
-        if a.err > self.settings.tolerance:
-            self._n.below_tolerance_failures += 1
-            self.events.setdefault("tolerance_not_met_at_step_min", t + H)
-        self._hist = hist_before
-        for j, (t_acc, st) in enumerate(a.steps):
-            last = j == len(a.steps) - 1
-            self._accept(t_acc, H, st, count=last, estimate=a.err if last else 0.0)
-        self._ascale.update(self._outputs_vector()[len(self._Y) :])
 
     def _result(
         self, records_t: list[float], records: list[np.ndarray], status: str, message: str, wall: float
@@ -750,6 +634,7 @@ class Master:
         result = Result(np.array(records_t), outputs, units, status, message, wall, stats)
         result.events = dict(self.events)
         result.algorithm = self.algorithm
+        result.extrapolation = self._x
         return result
 
     def close(self) -> None:

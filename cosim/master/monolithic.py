@@ -199,10 +199,17 @@ def _c_function(dll: Any, name: str, proto: Any) -> Any:
     return proto(ctypes.cast(getattr(dll, name), ctypes.c_void_p).value)
 
 
-class _Fmu:
-    """The C entry points of one started model-exchange unit and its slice of ``X``."""
+def _address(a: np.ndarray, n: int) -> int:
+    """The data address of ``a`` when C may read or write ``n`` doubles there directly, else 0."""
+    ok = a.dtype == np.float64 and a.flags.c_contiguous and a.flags.writeable and a.size == n
+    return int(a.ctypes.data) if ok and n else 0
 
-    def __init__(self, unit: FmuModelExchangeUnit, offset: int) -> None:
+
+class _Fmu:
+    """The C entry points of one started model-exchange unit, its slice of ``X`` and the addresses
+    of its output and input vectors in ``master`` (the FMU reads and writes them in place)."""
+
+    def __init__(self, unit: FmuModelExchangeUnit, offset: int, master: Master) -> None:
         fmu = unit.fmu
         assert fmu is not None
         dll = fmu.dll
@@ -220,23 +227,27 @@ class _Fmu:
         self._out_vr = np.array(outs, dtype=np.uint32)
         self._in_vr = np.array(ins, dtype=np.uint32)
         self.out_vr, self.in_vr = self._out_vr.ctypes.data, self._in_vr.ctypes.data
+        self.y = master.outputs_of(unit.name)
+        self.y_addr = _address(self.y, self.n_out)
+        self.u_addr = _address(master.inputs_of(unit.name), self.n_in)
 
 
 class _Cvode(CVodeSolver):
-    """FMPy's CVODE with a right-hand side calling the FMUs' C functions (no FMPy wrapper between)."""
+    """FMPy's CVODE with a right-hand side and a step calling the FMUs' C functions (no FMPy wrapper
+    between)."""
 
     def __init__(self, system: System, **kwargs: Any) -> None:
         self._system = system
         self.status = 0
         super().__init__(**kwargs)
         fast_cvode.quiet(self)
+        self._x_addr = int(_NV_ADDR(self.x))  # CVODE's output vector
 
     def f(self, t: float, y: Any, ydot: Any, user_data: Any) -> int:
         sys_ = self._system
-        st = sys_.set_time(t)
-        py = _NV_ADDR(y)
+        py, st = _NV_ADDR(y), 0
         for e in sys_.fmus:
-            st = max(st, e.set_x(e.comp, py + e.offset, e.nx))
+            st = max(st, e.set_time(e.comp, t), e.set_x(e.comp, py + e.offset, e.nx))
         st = max(st, sys_.evaluate())
         pdy = _NV_ADDR(ydot)
         for e in sys_.fmus:
@@ -245,6 +256,18 @@ class _Cvode(CVodeSolver):
             self.status = max(self.status, st)
             return -1
         return 0
+
+    def step(self, t: float, tNext: float) -> tuple[bool, Any, float]:
+        """FMPy's step without reading the FMUs' states into CVODE's output vector first (``CVode``
+        only writes it; the FMUs hold the states of the last step, a restart reads them)."""
+        tret = _cv.sunrealtype(0.0)
+        flag = _cv.CVode(self.cvode_mem, tNext, self.x, ctypes.byref(tret), _cv.CV_NORMAL)
+        for e in self._system.fmus:
+            e.set_x(e.comp, self._x_addr + e.offset, e.nx)
+        if flag < 0:
+            info = self.error_info or (flag, "", "", "")
+            raise RuntimeError("CVode error (code {}) in module {}, function {}: {}".format(*info))
+        return False, None, tret.value
 
 
 class System:
@@ -270,7 +293,7 @@ class System:
         needed = {a.name for u in self.me for a in master._upstream[u.name]}
         self.algebraic = [a for a in master.algebraic if a.name in needed]  # what the inputs depend on
         offsets = np.cumsum([0] + [u.nx for u in self.me]).tolist()
-        self.fmus = [_Fmu(u, off) for u, off in zip(self.me, offsets, strict=False)]
+        self.fmus = [_Fmu(u, off, master) for u, off in zip(self.me, offsets, strict=False)]
         n_out = max([e.n_out for e in self.fmus] + [1])
         self._buf = np.zeros(n_out)
         self._buf_addr = self._buf.ctypes.data
@@ -310,18 +333,26 @@ class System:
         m, st = self.master, self.read_outputs()
         self.network(self.algebraic)
         for e in self.fmus:
-            if e.n_in:
+            if not e.n_in:
+                continue
+            u = m._gather(e.unit)  # the master's input vector of the unit, updated in place
+            addr = e.u_addr
+            if not addr:
                 name = e.unit.name
-                self._ubufs[name][: e.n_in] = m._gather(e.unit)
-                st = max(st, e.set_f64(e.comp, e.in_vr, e.n_in, self._ubuf_addr[name], e.n_in))
+                self._ubufs[name][: e.n_in] = u
+                addr = self._ubuf_addr[name]
+            st = max(st, e.set_f64(e.comp, e.in_vr, e.n_in, addr, e.n_in))
         return st
 
     def read_outputs(self) -> int:
         """Copy the FMUs' outputs into the master's output vectors; returns the worst FMI status."""
-        m, buf, addr, st = self.master, self._buf, self._buf_addr, 0
+        buf, addr, st = self._buf, self._buf_addr, 0
         for e in self.fmus:
-            st = max(st, e.get_f64(e.comp, e.out_vr, e.n_out, addr, e.n_out))
-            m.outputs_of(e.unit.name)[:] = buf[: e.n_out]
+            if e.y_addr:  # straight into the master's output vector
+                st = max(st, e.get_f64(e.comp, e.out_vr, e.n_out, e.y_addr, e.n_out))
+            else:
+                st = max(st, e.get_f64(e.comp, e.out_vr, e.n_out, addr, e.n_out))
+                e.y[:] = buf[: e.n_out]
         return st
 
     def step(self, t: float, t_next: float) -> None:

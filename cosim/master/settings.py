@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 from typing import Any
 
@@ -20,6 +21,13 @@ ALGORITHMS = (
 """``auto``: ``monolithic`` when no unit needs co-simulation, else ``gauss-seidel``
 (:func:`cosim.master.monolithic.resolve`); ``monolithic``: one CVODE system, no macro step;
 the others: co-simulation algorithms (docs/numerics.md)."""
+DEFAULT_EXTRAPOLATION = 2
+"""The extrapolation order of an explicit co-simulation (``jacobi``, ``gauss-seidel``, fixed or
+adaptive step) that does not set one (``extrapolation`` left out): measured the most accurate of
+0, 1, 2 on the bundled scenes, and as fast or faster at a fixed step (docs/numerics.md, "The
+default extrapolation").  The master uses 0 when nothing is coupled (no stateful unit has a
+connected input), for the iterated couplings (with order 2 Newton is unstable on the stress
+suite's stiff oscillator, where with 0 it stays bounded) and for the monolithic algorithm."""
 LIMIT_POLICIES = ("flag", "stop", "cut")
 TOLERANCE_CONTROLS = ("local", "global")
 
@@ -58,7 +66,7 @@ class MasterSettings:
     order: tuple[str, ...] = ()
     blowup: float = 1e8  # largest |value| of any output or state accepted
     record_every: int = 1  # record every n-th macro step (fixed step)
-    extrapolation: int = 0  # order of the input polynomials: 0 (hold), 1, 2
+    extrapolation: int | None = None  # order of the input polynomials: 0 (hold), 1, 2; None: the default
     coupling_tolerance: float = 1e-6  # iterated coupling: normalised residual accepted
     max_iterations: int = 20  # iterated coupling: sweeps per step at most
     adaptive: bool = False
@@ -90,7 +98,7 @@ class MasterSettings:
         """One-line errors for settings that cannot work."""
         if self.algorithm not in ALGORITHMS:
             raise CosimError(f"unknown algorithm '{self.algorithm}' (expected {', '.join(ALGORITHMS)})")
-        if self.extrapolation not in (0, 1, 2):
+        if self.extrapolation not in (None, 0, 1, 2):
             raise CosimError(f"extrapolation order must be 0, 1 or 2, got {self.extrapolation}")
         if self.error_estimate not in ERROR_ESTIMATES:
             raise CosimError(
@@ -144,6 +152,15 @@ class MasterSettings:
             "tolerance_control": self.tolerance_control if self.adaptive else "",
         }
 
+    def resolved(self, coupling: str, coupled: bool) -> MasterSettings:
+        """These settings with the default extrapolation filled in (a copy; unchanged when it is set):
+        :data:`DEFAULT_EXTRAPOLATION` for the ``explicit`` coupling (``coupling``: :attr:`coupling`
+        with ``auto`` resolved) of ``coupled`` units, else 0."""
+        if self.extrapolation is not None:
+            return self
+        order = DEFAULT_EXTRAPOLATION if coupled and coupling == "explicit" else 0
+        return dataclasses.replace(self, extrapolation=order)
+
     def min_step(self) -> float:
         return self.step_min if self.step_min > 0 else self.step / 1024.0
 
@@ -172,12 +189,14 @@ def apply_scene_settings(settings: MasterSettings, master: dict[str, Any] | None
         assert master is not None
         value = master.get(key)
         if value is not None:
-            setattr(settings, key, type(getattr(settings, key))(value))
+            kind = int if key == "extrapolation" else type(getattr(settings, key))  # None: the default
+            setattr(settings, key, kind(value))
     return settings
 
 
 __all__ = [
     "ALGORITHMS",
+    "DEFAULT_EXTRAPOLATION",
     "LIMIT_POLICIES",
     "SCENE_KEYS",
     "TOLERANCE_CONTROLS",

@@ -12,7 +12,7 @@ from __future__ import annotations
 from collections.abc import Iterator, Mapping
 
 from cosim.core.schema import Field
-from cosim.parts import coil, finger, fmu, magnetics, permanent_magnet, plate
+from cosim.parts import coil, finger, fmu, hand, held_object, magnetics, permanent_magnet, plate
 from cosim.parts.base import PartType
 
 REGISTRY: dict[str, PartType] = {
@@ -24,6 +24,9 @@ REGISTRY: dict[str, PartType] = {
         plate.PART,
         magnetics.PART,
         fmu.PART,
+        hand.PART,
+        held_object.PART,
+        held_object.CONTACT_PART,
     )
 }
 """Every part type by its scene ``type`` name (the order of error messages and of the report)."""
@@ -62,6 +65,12 @@ class _ParameterSchemas(Mapping[str, dict[str, Field]]):
         return len(self._all())
 
 
+def parameter_choices(kind: str) -> dict[str, Field]:
+    """The named choices (``str`` fields) of a parameter-file kind, e.g. the coil's ``core_law``."""
+    part = REGISTRY.get(kind)
+    return dict(part.parameter_choices or {}) if part is not None else {}
+
+
 SCENE_SCHEMAS: Mapping[str, dict[str, Field]] = _SceneSchemas()
 PARAMETER_SCHEMAS: Mapping[str, dict[str, Field]] = _ParameterSchemas()
 GENERIC_REPORT = {
@@ -90,5 +99,6 @@ __all__ = [
     "SCENE_SCHEMAS",
     "PartType",
     "build_order",
+    "parameter_choices",
     "report_schema",
 ]

@@ -21,9 +21,11 @@ from __future__ import annotations
 
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass
+from pathlib import Path
 from typing import TYPE_CHECKING, Any, Protocol
 
 import numpy as np
+from cosim_models import PARAMETERS_DIR
 
 from cosim.core.schema import Field
 from cosim.errors import InputError
@@ -85,6 +87,16 @@ Report = Callable[["Result", Any, dict[str, Any], dict[str, Any], dict[str, tupl
 part type's ``[report]`` key (``value`` is that key's validated value)."""
 Outcome = Callable[[Any, "xr.Dataset"], "tuple[xr.Dataset, list[str]]"]
 """``outcome(assembly, ds) -> (ds, lines)``: the outcome lines (and any variables) of the run."""
+Expansion = tuple[dict[str, dict[str, Any]], list[tuple[str, str]]]
+"""What an ``expand`` hook returns: the raw tables of the parts it stands for (``name -> table``,
+validated like tables the scene writes) and the connections between them (``("part.port",
+"part.port")`` pairs)."""
+Expand = Callable[[str, str, dict[str, Any]], Expansion]
+"""``expand(source, name, part) -> (parts, connections)``: one scene part as several parts and
+the connections between them (the ``hand`` part: its fingers, named ``NAME_FINGER``).  The
+scene loader runs it on the validated table, before the other parts' checks, the connections
+and the build, so the scene's own connections, ``mount`` keys and ``[report]`` may name the
+parts it adds."""
 
 
 @dataclass(frozen=True)
@@ -105,6 +117,12 @@ class PartType:
     report_field: Field | None = None
     report: Report | None = None
     outcome: Outcome | None = None
+    parameter_choices: dict[str, Field] | None = None
+    """Named choices of its parameter file (``str`` fields, ``{ value = "NAME", source = "..." }``,
+    e.g. the coil's ``core_law``): kept apart from the quantities in ``parameters``."""
+    expand: Expand | None = None
+    """One scene part as several parts plus their connections (:data:`Expand`); the part itself
+    stays in the scene (its ``build`` adds what the expanded parts do not)."""
 
 
 def parameter_schema(variables: Iterable[Var]) -> dict[str, Field]:
@@ -144,3 +162,18 @@ def series(data: np.ndarray, unit: str, long_name: str) -> tuple[tuple[str, ...]
     if data.shape[1] == 1:
         return ("time",), data[:, 0], {"units": unit, "long_name": long_name}
     return ("time", f"n{data.shape[1]}"), data, {"units": unit, "long_name": long_name}
+
+
+def resolve_parameters(name_or_path: str, source: str, key: str) -> Path:
+    """A bundled parameter set (``models/parameters/NAME.toml``) or a path to a ``.toml`` file;
+    ``source`` and ``key`` name where it was asked for (the one-line error)."""
+    path = Path(name_or_path)
+    if path.suffix == ".toml" and path.exists():
+        return path
+    bundled = PARAMETERS_DIR / f"{name_or_path}.toml"
+    if bundled.exists():
+        return bundled
+    known = ", ".join(sorted(p.stem for p in PARAMETERS_DIR.glob("*.toml")))
+    raise InputError(
+        source, key, f"unknown parameter set '{name_or_path}' (bundled: {known}, or a path to a .toml file)"
+    )

@@ -9,9 +9,10 @@ state is kept, there being no voltage bound), where it sits
 ``false`` or ``"auto"``: the winding-temperature state may be omitted when a bound shows the
 resistance cannot drift by more than ``drift_tolerance``; docs/physics.md, "Thermal-state
 omission"), ``limit_policy`` (``flag``, ``stop``, ``cut``) for a negative temperature
-margin, and ``core_law`` (``"paper"``, default: the paper's remanence law; ``"soft_iron"``: the
+margin, and ``core_law`` (``"paper"``: the paper's remanence law; ``"soft_iron"``: the
 induced magnetisation of a soft core of the coil's shape; docs/physics.md, "Magnet and
-electromagnet moments").
+electromagnet moments").  Without the key the parameter file's ``core_law`` applies (a named
+choice with its source; default ``"paper"``): the scene key overrides the file.
 
 Report key ``coil = "NAME"``: ``coil_current``, ``coil_temperature``, ``peak_coil_temperature``
 and ``min_temperature_margin``.
@@ -71,10 +72,15 @@ SCENE = {
         "str",
         choices=CORE_LAWS,
         required=False,
-        default="paper",
-        doc='"paper": the paper\'s core remanence law; "soft_iron": induced, demagnetisation-limited core',
+        default=None,
+        doc='"paper": the paper\'s core remanence law; "soft_iron": induced, demagnetisation-limited core; '
+        "default: the parameter file's core_law",
     ),
 }
+CORE_LAW = F(
+    "str", choices=CORE_LAWS, required=False, default="paper", doc="the core law (default: the paper's)"
+)
+"""The parameter file's ``core_law`` (``{ value = "soft_iron", source = "..." }``): a named choice."""
 PARAMETERS = parameter_schema((*coil_model.PARAMS, *coil_model.GEOMETRY, *SOFT_IRON))
 DRIVER_PARAMETERS = parameter_schema(coil_model.DRIVER_PARAMS[:1])
 """The current driver's parameter file (``models/parameters/current_driver.toml``): its default
@@ -100,8 +106,11 @@ def check(
     source: str, name: str, part: dict[str, Any], parts: dict[str, dict[str, Any]], load: LoadParameters
 ) -> None:
     """The keys a coil's ``drive`` requires and excludes (docs/scenes.md); a current-driven coil
-    without ``driver_bandwidth`` takes its ``driver`` parameter set's."""
+    without ``driver_bandwidth`` takes its ``driver`` parameter set's; a coil without
+    ``core_law`` takes its parameter file's (the scene key overrides the file)."""
     key = f"parts.{name}"
+    if part["core_law"] is None:
+        part["core_law"] = load(part["parameters"], "coil", source, f"{key}.parameters").choices["core_law"]
     if part["drive"] == "connected":  # the voltage input comes from a connection (e.g. an fmu part)
         _check_connected(source, key, part)
         return
@@ -307,6 +316,7 @@ PART = PartType(
     description="an electromagnet: coil circuit with current and winding temperature (model-exchange FMU)",
     scene=SCENE,
     parameters=PARAMETERS,
+    parameter_choices={"core_law": CORE_LAW},
     build=build,
     stage=1,
     references=("mount",),

@@ -12,7 +12,8 @@ Exactness: with the zero-order hold (``extrapolation = 0``) of the explicit
 step ``[t_k, t_k + h]``, the outputs at ``t_k`` of the units after it in the
 Gauss-Seidel order.  The schedule unit is therefore put last in that order, so the
 coil integrates ``[t_k, t_k + h]`` with ``V(t_k)`` -- exactly the schedule when
-every grid node is a communication point (checked).  With ``extrapolation = k >= 1``
+every grid node is a communication point (checked); a replay therefore holds unless
+the scene sets ``extrapolation`` (the master's default, 2, is not used).  With ``extrapolation = k >= 1``
 (second- and third-order coupling of the finger and the magnetic force, which a
 landing on a magnet needs: docs/scheduling.md) the master's input polynomial for
 the coil is built from the last ``k`` communication points and so rounds every
@@ -129,6 +130,8 @@ def attach_schedule(assembly: Any, schedule_dataset: xr.Dataset, coil_part: str)
             f"schedule: parts.{coil_part}.limit_policy 'cut' switches off the fixed voltage input, "
             "which the schedule replaces; use 'flag' or 'stop'"
         )
+    if s.extrapolation is None:  # the master's default (2) would round the voltage steps off: hold
+        s.extrapolation = 0
     times, values = _grid(schedule_dataset)
     h = float(s.step)
     k = (times - s.start_time) / h

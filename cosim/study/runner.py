@@ -9,7 +9,7 @@ distributed when a scheduler address is given (``"local"`` starts a
 LocalCluster on the loopback interface).
 
 Nothing is lost and nothing is computed twice: every finished case is written
-at once, atomically, to its own small netCDF file in the journal directory
+at once, atomically, to its own small JSON file in the journal directory
 ``OUT.h5.cases/``; the study file ``OUT.h5`` is rewritten from the journal
 (atomically: a complete file or the previous one, never a torn one) at the
 start, every few seconds and at the end, with ``status = "pending"`` for cases
@@ -345,7 +345,9 @@ def _pool(
     started: tuple[ProcessPoolExecutor, dict[Future[dict[str, Any]], CaseSpec]] | None = None,
 ) -> None:
     """A process pool (``started``: a pool and the cases already submitted to it; then new pools
-    after a worker died), one case in flight per worker (so a dead worker's case is known)."""
+    after a worker died), one case in flight per worker (so a dead worker's case is known).  A
+    worker that finished gets its next case before this process records the result (the journal
+    write and the progress bar), so that it never waits for them."""
     busy = {spec.index for spec in started[1].values()} if started else set()
     pending = deque(spec for spec in specs if spec.index not in busy)
     attempts: dict[int, int] = {}
@@ -354,27 +356,13 @@ def _pool(
         started = None
         try:
             while pending or running:
-                while pending and len(running) < workers:
-                    spec = pending.popleft()
-                    running[ex.submit(run_case, spec)] = spec
+                _refill(ex, running, pending, workers)
                 done, _ = wait(running, return_when=FIRST_COMPLETED)
-                broken = False
-                for fut in done:
-                    spec = running.pop(fut)
-                    try:
-                        handle(fut.result())
-                    except BrokenProcessPool:
-                        broken = True
-                        attempts[spec.index] = attempts.get(spec.index, 0) + 1
-                        if attempts[spec.index] >= MAX_ATTEMPTS:
-                            handle(
-                                _failed(
-                                    spec.index,
-                                    f"the worker process died {MAX_ATTEMPTS} times running this case",
-                                )
-                            )
-                        else:
-                            pending.appendleft(spec)
+                finished, broken = _collect(done, running, pending, attempts)
+                if not broken:
+                    _refill(ex, running, pending, workers)
+                for rec in finished:
+                    handle(rec)
                 if broken:
                     for fut, spec in running.items():  # lost with the pool: run again, not counted
                         fut.cancel()
@@ -385,16 +373,68 @@ def _pool(
             _stop_pool(ex)
 
 
+def _refill(
+    ex: ProcessPoolExecutor,
+    running: dict[Future[dict[str, Any]], CaseSpec],
+    pending: deque[CaseSpec],
+    workers: int,
+) -> None:
+    """Submit pending cases until every worker has one."""
+    while pending and len(running) < workers:
+        spec = pending.popleft()
+        running[ex.submit(run_case, spec)] = spec
+
+
+def _collect(
+    done: set[Future[dict[str, Any]]],
+    running: dict[Future[dict[str, Any]], CaseSpec],
+    pending: deque[CaseSpec],
+    attempts: dict[int, int],
+) -> tuple[list[dict[str, Any]], bool]:
+    """The records of the ``done`` futures (taken out of ``running``) and whether the pool broke; a
+    case whose worker died goes back to ``pending`` until it has killed :data:`MAX_ATTEMPTS`."""
+    finished: list[dict[str, Any]] = []
+    broken = False
+    for fut in done:
+        spec = running.pop(fut)
+        try:
+            finished.append(fut.result())
+        except BrokenProcessPool:
+            broken = True
+            attempts[spec.index] = attempts.get(spec.index, 0) + 1
+            if attempts[spec.index] >= MAX_ATTEMPTS:
+                message = f"the worker process died {MAX_ATTEMPTS} times running this case"
+                finished.append(_failed(spec.index, message))
+            else:
+                pending.appendleft(spec)
+    return finished, broken
+
+
+QUIET_WORKERS = {
+    "distributed.worker.profile.enabled": False,
+    "distributed.admin.tick.interval": "1s",
+    "distributed.worker.memory.monitor-interval": "1s",
+    "distributed.admin.system-monitor.interval": "2s",
+}
+"""Dask settings of the workers :func:`local_cluster` starts: the statistical profiler (a thread
+sampling every 10 ms) off, the event loop's health check (20 ms), the nanny's memory poll
+(100 ms) and the system monitor (0.5 s) less often.  Each of these threads takes the GIL from a
+case whose right-hand side runs in Python through ctypes callbacks; with them the example study
+took 3.5-4.0 s on a LocalCluster of 2 against 4.0-5.5 s without (side by side, load 2.3-2.5)."""
+
+
 def local_cluster(workers: int) -> Any:
     """A Dask ``LocalCluster`` on 127.0.0.1 of ``workers`` single-threaded worker processes, forked
     from the forkserver with cosim imported and warm (:mod:`cosim.study.worker`) where the platform
     has one; what ``scheduler="local"`` starts for one study.  Pass ``distributed.Client(cluster)``
-    as ``scheduler`` to run several studies on one cluster without starting it each time."""
+    as ``scheduler`` to run several studies on one cluster without starting it each time.
+
+    The workers run with :data:`QUIET_WORKERS` (no statistical profiler, slower health checks)."""
     import dask
     from distributed import LocalCluster
 
     method = "forkserver" if _forkserver(dask=True) is not None else "spawn"
-    with dask.config.set({"distributed.worker.multiprocessing-method": method}):
+    with dask.config.set({"distributed.worker.multiprocessing-method": method, **QUIET_WORKERS}):
         return LocalCluster(
             n_workers=workers,
             threads_per_worker=1,
@@ -404,51 +444,6 @@ def local_cluster(workers: int) -> Any:
             silence_logs=logging.ERROR,
             preload=[WORKER_PRELOAD],  # its dask_setup: the workers die with their parent
         )
-
-
-def _dask(
-    specs: list[CaseSpec],
-    scheduler: Any,
-    workers: int,
-    handle: Callable[[dict[str, Any]], None],
-    tag: str,
-    state: dict[str, Any],
-) -> None:
-    """Cases as Dask tasks; ``state["workers"]`` is set to the number of workers of the cluster."""
-    from distributed import Client, as_completed
-
-    cluster = None
-    if scheduler == "local":
-        cluster = local_cluster(workers)
-        client = Client(cluster)
-    elif isinstance(scheduler, str):
-        try:
-            client = Client(scheduler, timeout="10s")
-        except (OSError, TimeoutError, ValueError) as exc:
-            raise CosimError(
-                f"cannot connect to the Dask scheduler at '{scheduler}': {' '.join(str(exc).split())}"
-            ) from None
-    else:
-        client = scheduler  # a distributed.Client given by the caller
-    state["workers"] = workers if cluster is not None else len(client.scheduler_info().get("workers", {}))
-    futures = {}
-    try:
-        for spec in specs:
-            futures[client.submit(run_case, spec, key=f"cosim-case-{tag}-{spec.index}")] = spec
-        for fut in as_completed(list(futures)):
-            spec = futures.pop(fut)
-            try:
-                rec = fut.result()
-            except Exception as exc:  # noqa: BLE001 - e.g. KilledWorker: the case killed its workers
-                rec = _failed(spec.index, f"{type(exc).__name__}: {' '.join(str(exc).split())}")
-            handle(rec)
-    finally:
-        if futures:
-            client.cancel(list(futures))
-        if client is not scheduler:
-            client.close()
-        if cluster is not None:
-            cluster.close()
 
 
 # ---------------------------------------------------------------------------------------------- front door
@@ -478,11 +473,45 @@ def study(
         return _study(st, out, workers, scheduler, progress)
 
 
+def _start_workers(
+    specs: list[CaseSpec], executor: str, n_workers: int, forkable: bool
+) -> tuple[tuple[ProcessPoolExecutor, dict[Future[dict[str, Any]], CaseSpec]] | None, Any]:
+    """The process pool with its first cases submitted, or the forked Dask cluster
+    (:class:`cosim.study.dask_run.ForkedCluster`), started while this process has no thread
+    (their workers are forked from it); neither for the other executors."""
+    if specs and executor == "process pool":  # the first cases run while the first snapshot is written
+        ex = _start_pool(n_workers)
+        return (ex, {ex.submit(run_case, spec): spec for spec in specs[:n_workers]}), None
+    if specs and forkable:
+        from cosim.study import dask_run
+
+        return None, dask_run.ForkedCluster(n_workers)
+    return None, None
+
+
+def _first_snapshot(snapshot: Callable[[], Any], pool: Any, forked: Any) -> None:
+    """The study file's first snapshot, while the pool's first cases run (the forked Dask cluster
+    takes it once its cases are submitted: :func:`cosim.study.dask_run.run`); the workers are
+    stopped if it fails."""
+    try:
+        if forked is None:
+            snapshot()
+    except BaseException:
+        if pool:
+            _stop_pool(pool[0])
+        if forked:
+            forked.close()
+        raise
+
+
 def _study(st: Study, out: Path, workers: int | None, scheduler: Any, progress: bool | None) -> xr.Dataset:
     """:func:`study` once the store is locked."""
     from tqdm import tqdm
 
-    if scheduler == "local":
+    from cosim.study import dask_run
+
+    forkable = scheduler == "local" and dask_run.ForkedCluster.possible()
+    if scheduler == "local" and not forkable:
         _forkserver(dask=True)  # its imports overlap the preflight
     meta = _preflight(st)
     journal = store.Journal(out, st.fingerprint)
@@ -531,16 +560,8 @@ def _study(st: Study, out: Path, workers: int | None, scheduler: Any, progress: 
     ]
     statuses = ("ok", "failed", "stopped", "inaccurate", "error")
     counts = {s: sum(r["status"] == s for r in records.values()) for s in statuses}
-    pool = None
-    if specs and executor == "process pool":  # forked before any thread; first cases run meanwhile
-        ex = _start_pool(n_workers)
-        pool = (ex, {ex.submit(run_case, spec): spec for spec in specs[:n_workers]})
-    try:
-        snapshot()
-    except BaseException:
-        if pool:
-            _stop_pool(pool[0])
-        raise
+    pool, forked = _start_workers(specs, executor, n_workers, forkable)
+    _first_snapshot(snapshot, pool, forked)
 
     class Bar(tqdm):
         monitor_interval = 0  # no tqdm monitor thread, which outlives the bar: later pools fork too
@@ -557,7 +578,7 @@ def _study(st: Study, out: Path, workers: int | None, scheduler: Any, progress: 
 
     def handle(rec: dict[str, Any]) -> None:
         rec["session"] = session
-        journal.write(rec, meta["metrics"])
+        journal.write(rec)
         records[rec["index"]] = rec
         state["computed"] += 1
         counts[rec["status"]] = counts.get(rec["status"], 0) + 1
@@ -570,7 +591,7 @@ def _study(st: Study, out: Path, workers: int | None, scheduler: Any, progress: 
         if not specs:
             pass
         elif scheduler is not None:
-            _dask(specs, scheduler, n_workers, handle, st.fingerprint[:16], state)
+            dask_run.run(specs, scheduler, n_workers, handle, st.fingerprint[:16], state, forked, snapshot)
         elif n_workers == 1:
             _serial(specs, handle)
         else:
@@ -611,77 +632,3 @@ def _attrs(st: Study, meta: dict[str, Any]) -> dict[str, Any]:
         if not isinstance(meta["fmu_sha256"], str)
         else meta["fmu_sha256"],
     }
-
-
-_DISPLAY = {"m": (1e3, "mm"), "s": (1e3, "ms")}
-
-
-def plot_success_map(ds: xr.Dataset, path: str | Path) -> Path | None:
-    """For two numeric swept parameters: ``success`` (green: met, red: not met, grey: no result)
-    or, without success criteria, the status (green: ok), with the first metric written in each
-    cell.  Returns None (no plot) when the study does not have two numeric parameters."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    names = [p["name"] for p in json.loads(ds.attrs["parameters"])]
-    if len(names) != 2 or any(ds[n].ndim != 1 or ds[n].dtype.kind not in "fiu" for n in names):
-        return None
-    metric = json.loads(ds.attrs["metrics"])[0]
-    if "success" in ds:
-        value, what = ds["success"], "success (green: met, red: not met, grey: no result)"
-    else:
-        value = xr.where(ds["status"] == "ok", 1.0, 0.0).where(ds["status"] != "pending")
-        what = "status (green: ok, red: failed or stopped)"
-
-    def scaled(da: xr.DataArray) -> tuple[np.ndarray, str]:
-        factor, unit = _DISPLAY.get(str(da.attrs.get("units", "1")), (1.0, str(da.attrs.get("units", "1"))))
-        return np.asarray(da.values, dtype=float) * factor, unit
-
-    (x, xu), (y, yu) = scaled(ds[names[0]]), scaled(ds[names[1]])
-    mv, mu = scaled(ds[metric])
-    fig, ax = plt.subplots(figsize=(7, 5.5))
-    if ds.attrs["design"] == "grid":
-        order = (names[1], names[0])
-        v = value.transpose(*order).values
-        mv = scaled(ds[metric].transpose(*order))[0]
-        ax.pcolormesh(
-            _edges(x, _log(x)), _edges(y, _log(y)), np.ma.masked_invalid(v), cmap="RdYlGn", vmin=0, vmax=1
-        )
-        for j, yy in enumerate(y):
-            for i, xx in enumerate(x):
-                text = f"{mv[j, i]:.3g}" if math.isfinite(mv[j, i]) else "-"
-                ax.text(xx, yy, text, ha="center", va="center", fontsize=8)
-    else:
-        ax.scatter(x, y, c=value.values, cmap="RdYlGn", vmin=0, vmax=1, edgecolors="k")
-        for xx, yy, m in zip(x, y, mv, strict=True):
-            ax.annotate(f"{m:.3g}" if math.isfinite(m) else "-", (xx, yy), fontsize=7)
-    if _log(x):
-        ax.set_xscale("log")
-    if _log(y):
-        ax.set_yscale("log")
-    ax.set_xlabel(f"{names[0]} [{xu}]")
-    ax.set_ylabel(f"{names[1]} [{yu}]")
-    ax.set_title(f"{ds.attrs['study_name']}: {what}\nnumbers: {metric} [{mu}] ('-': none)", fontsize=9)
-    path = Path(path)
-    fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
-    return path
-
-
-def _log(c: np.ndarray) -> bool:
-    """Values spread over more than a decade and a half: drawn on a log axis."""
-    return bool(len(c) > 2 and np.all(c > 0) and c.max() / c.min() > 20)
-
-
-def _edges(c: np.ndarray, log: bool = False) -> np.ndarray:
-    """Cell edges around the centres ``c``: midpoints (geometric on a log axis), end cells symmetric."""
-    c = np.log(np.asarray(c, dtype=float)) if log else np.asarray(c, dtype=float)
-    if len(c) == 1:
-        edges = c[0] + np.array([-0.5, 0.5]) * (abs(c[0]) * 0.2 or 1.0)
-    else:
-        mid = (c[1:] + c[:-1]) / 2
-        edges = np.concatenate([[2 * c[0] - mid[0]], mid, [2 * c[-1] - mid[-1]]])
-    return np.exp(edges) if log else edges

@@ -82,49 +82,90 @@ class FmuCoSimulationUnit(FmuUnitBase):
         self.t = t + h
         self.stats.steps += 1
 
-    def fast_calls(
-        self, rows: np.ndarray, sl: slice
-    ) -> tuple[Callable[[float, float], None], Callable[[int], None]] | None:
-        """``step(t, h)`` and ``read(i)`` (outputs into ``rows[i, sl]``) closures with everything
-        bound (FMI 2.0, Float64 outputs): the master's per-step fast path
-        (:mod:`cosim.master.cheap`); None otherwise."""
+    def fast_step(self, rows: np.ndarray, sl: slice) -> Callable[[float, float, int], None] | None:
+        """``step(t, h, i)``: one macro step from ``t`` with its outputs written into ``rows[i, sl]``,
+        everything bound (FMI 2.0 and 3.0, Float64 outputs, ``rows`` a C-contiguous float64 block):
+        the master's per-step fast path (:mod:`cosim.master.cheap`); None otherwise.  The FMU's
+        ``get`` writes straight into the row (a ctypes array over its memory, one per row), and the
+        C calls are those of :meth:`step` and :meth:`outputs`; an FMI 3.0 step that returns early,
+        fails or asks to terminate is finished by the general path."""
         io = self._out_io
-        if self.fmi_version != "2.0" or io is None or io._real is None or io._view is None:
+        if io is None or io._real is None or not self._row_block(rows, sl):
             return None
         do_step, comp, keep, stats = self._do_step, self._comp, self._keep, self.stats
-        g, view = io._real, io._view
-        get, vrs, n, buf = g.get, g.vrs, len(g.index), g.buf
+        g = io._real
+        get, vrs, n = g.get, g.vrs, len(g.index)
+        if sl.stop - sl.start != n:
+            return None
+        row = ctypes.c_double * n
+        base, stride = rows.ctypes.data, rows.strides[0]
+        bufs = [row.from_address(base + i * stride + sl.start * 8) for i in range(rows.shape[0])]
+        if self.fmi_version == "2.0":
 
-        def step(t: float, h: float) -> None:
-            st = do_step(comp, t, h, keep)
-            if st > 1:
-                self._failed(st, t)
-            self.t = t + h
+            def step(t: float, h: float, i: int) -> None:
+                st = do_step(comp, t, h, keep)
+                if st > 1:
+                    self._failed(st, t)
+                self.t = t + h
+                stats.steps += 1
+                if get(comp, vrs, n, bufs[i]) > 1:
+                    io.read(self.t)  # raises, naming the variables
+
+            return step
+        refs, early, terminate = self._refs, self._early, self._terminate
+
+        def step3(t: float, h: float, i: int) -> None:
+            t_end = t + h
+            st = do_step(comp, t, t_end - t, keep, *refs)
+            if st > 1 or terminate.value or early.value:
+                t_next = self._outcome3(st, t, t_end)
+                if t_next is not None:
+                    self._step_until(t_next, t_end)
+            self.t = t_end
             stats.steps += 1
-
-        def read(i: int) -> None:
-            if get(comp, vrs, n, buf) > 1:
+            if get(comp, vrs, n, bufs[i], n) > 1:
                 io.read(self.t)  # raises, naming the variables
-            rows[i, sl] = view
 
-        return step, read
+        return step3
+
+    @staticmethod
+    def _row_block(rows: np.ndarray, sl: slice) -> bool:
+        """Can the FMU write its outputs into ``rows[i, sl]`` directly (float64, rows contiguous)?"""
+        return (
+            rows.dtype == np.float64
+            and rows.ndim == 2
+            and rows.flags.c_contiguous
+            and sl.step in (None, 1)
+            and 0 <= sl.start <= sl.stop <= rows.shape[1]
+        )
 
     def _step3(self, t: float, h: float) -> None:
-        t_end = t + h
+        self._step_until(t, t + h)
+
+    def _step_until(self, t: float, t_end: float) -> None:
+        """``doStep`` from ``t`` until ``t_end`` (FMI 3.0), again after every early return."""
         for _ in range(MAX_EARLY_RETURNS):
             st = self._do_step(self._comp, t, t_end - t, self._keep, *self._refs)
-            if st > 1:
-                self._failed(st, t)
-            if self._terminate.value:
-                raise SimulationError(
-                    self.name, "<fmu>", self._last.value, "the FMU requested termination in doStep"
-                )
-            if not self._early.value or self._last.value >= t_end:
+            t_next = self._outcome3(st, t, t_end)
+            if t_next is None:
                 return
-            if self._last.value <= t:
-                raise SimulationError(self.name, "<fmu>", t, "doStep returned early without progress")
-            t = self._last.value  # returned early: step the rest of the interval
+            t = t_next  # returned early: step the rest of the interval
         raise SimulationError(self.name, "<fmu>", t, f"{MAX_EARLY_RETURNS} early returns in one macro step")
+
+    def _outcome3(self, st: int, t: float, t_end: float) -> float | None:
+        """After an FMI 3.0 ``doStep`` from ``t``: None when the step reached ``t_end``, else the time
+        it returned early at; failures and termination requests raise."""
+        if st > 1:
+            self._failed(st, t)
+        if self._terminate.value:
+            raise SimulationError(
+                self.name, "<fmu>", self._last.value, "the FMU requested termination in doStep"
+            )
+        if not self._early.value or self._last.value >= t_end:
+            return None
+        if self._last.value <= t:
+            raise SimulationError(self.name, "<fmu>", t, "doStep returned early without progress")
+        return float(self._last.value)
 
     def _failed(self, status: int, t: float) -> None:
         label = _STATUS[status] if 0 <= status < len(_STATUS) else str(status)

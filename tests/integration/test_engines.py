@@ -2,7 +2,9 @@
 
 Each engine runs the archive with its fixed-step Jacobi algorithm at the scene's 0.5 ms macro
 step; our master runs the same archive with the same algorithm (``engine_like``: outputs
-sampled only after ``doStep``).  The FMUs are the same files, so the engines can differ only
+sampled only after ``doStep``, inputs held over the step).  FMPy's runner starts every
+connection at 0, so it runs the ``--target fmpy`` archive, whose connections carry deviations
+from the consistent initial values; the other engines run that archive too.  The FMUs are the same files, so the engines can differ only
 through what they do between steps; the trajectories must agree within the CS FMUs' stated
 integrator tolerance.  An engine that cannot be installed is skipped with the command that
 installs it (CI installs ``.[test]``, which has libcosimpy and ecospy; ecospy also needs the
@@ -18,6 +20,7 @@ import numpy as np
 import pytest
 
 from cosim.assembly import builder
+from cosim.cli import main
 from cosim.config import scene
 from cosim.core.events import contact_time
 from cosim.errors import SimulationError
@@ -33,6 +36,14 @@ VARIABLES = [f"{port}_{c}" for port in (TIP, TARGET) for c in "xyz"]
 @pytest.fixture(scope="module")
 def guidance_ssp(tmp_path_factory: pytest.TempPathFactory) -> Path:
     return ssp.export_ssp("guidance", tmp_path_factory.mktemp("engines") / "guidance.ssp")
+
+
+@pytest.fixture(scope="module")
+def fmpy_ssp(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """``cosim export guidance --target fmpy`` (FMPy's reader validates it against the SSP 1.0 schemas)."""
+    path = tmp_path_factory.mktemp("engines") / "guidance_fmpy.ssp"
+    assert main(["export", "guidance", "--target", "fmpy", "--out", str(path)]) == 0
+    return path
 
 
 @pytest.fixture(scope="module")
@@ -85,10 +96,26 @@ def test_ecos(guidance_ssp, reference, tolerance, contact_distance) -> None:
     _compare(_run("ecos", guidance_ssp), reference, tolerance, contact_distance)
 
 
+@pytest.mark.parametrize("engine", ["fmpy-ssp", "cosim", "libcosim", "ecos"])
+def test_fmpy_target_archive(engine, fmpy_ssp, reference, tolerance, contact_distance) -> None:
+    """The ``--target fmpy`` archive in FMPy's ``simulate_ssp`` (and in every other engine) against
+    our master's Jacobi run of the default archive."""
+    _compare(_run(engine, fmpy_ssp), reference, tolerance, contact_distance)
+
+
+def test_fmpy_ssp_refuses_fmi3(tmp_path: Path) -> None:
+    """FMPy's runner loads every FMU that is not FMI 1.0 as FMI 2.0: an FMI 3.0 archive is refused in one line."""
+    pytest.importorskip("fmpy.ssp.simulation", reason="install: pip install fmpy")
+    fmi3 = ssp.export_ssp("guidance", tmp_path / "g3.ssp", fmi="3", target="fmpy")
+    with pytest.raises(engines.CosimError, match=r"is FMI 3\.0; FMPy's simulate_ssp .* --fmi 2"):
+        engines.run("fmpy-ssp", fmi3, VARIABLES, STOP, STEP)
+
+
 def test_fmpy_ssp_fails_because_it_starts_every_connector_at_zero(guidance_ssp: Path) -> None:
-    """FMPy's ``simulate_ssp`` never reads the FMUs' initial outputs: every connector starts at 0.0,
-    so the magnetic block sees the coil and the magnet at one point (r = 0) in the first step and
-    the dipole law has no value there.  The runner fails; the cause is checked independently."""
+    """On the default archive FMPy's ``simulate_ssp`` fails: it never reads the FMUs' initial
+    outputs and starts every connector at 0.0, so the magnetic block sees the coil and the magnet
+    at one point (r = 0) in the first step, where the dipole law has no value.  The cause is
+    checked independently."""
     try:
         run = engines.run("fmpy-ssp", guidance_ssp, VARIABLES, STOP, STEP)  # FMPy raises, never aborts
     except engines.CosimError as exc:  # an FMU refuses the non-finite input

@@ -161,7 +161,7 @@ class ByHand:
 
 
 def test_a_reference_fmu_drives_the_coil_as_the_hand_written_coupling_does(scene_path):
-    ds = cosim.run(scene_path)
+    ds = cosim.run(scene_path, extrapolation=0)  # the hand-written coupling holds the inputs
     assert ds.attrs["status"] == "ok", ds.attrs["message"]
     hand = ByHand(scene_path).run()
     assert abs(np.ptp(hand["vdp__x0"])) > 0.0 and np.max(np.abs(hand["coil__current"])) > 1e-3

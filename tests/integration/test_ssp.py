@@ -102,14 +102,18 @@ def test_parameter_values_are_the_scenes(guidance_ssp: Path) -> None:
     assert values[("finger", "pressure")] == (10e3, "Pa")
 
 
-def test_run_back_through_our_master(guidance_ssp: Path) -> None:
+def test_run_back_through_our_master(tmp_path: Path) -> None:
     """``cosim.run(FILE.ssp)``: the CS FMUs with the scene's Gauss-Seidel sweep reproduce the scene's own
-    Gauss-Seidel run (FMI 3.0 ME FMUs, CVODE, the magnetic block algebraic) within the integrators' accuracy."""
-    ds = cosim.run(guidance_ssp, stop_time=STOP)
+    Gauss-Seidel run (FMI 3.0 ME FMUs, CVODE, the magnetic block algebraic) within the integrators' accuracy.
+
+    Both hold the inputs over the macro step (extrapolation 0): a CS FMU takes one value per input
+    and step, so with the default extrapolation the two runs would not be the same algorithm."""
+    hold = ssp.export_ssp("guidance", tmp_path / "hold.ssp", overrides={"master.extrapolation": 0})
+    ds = cosim.run(hold, stop_time=STOP)
     ref = cosim.run(
-        "guidance", stop_time=STOP, algorithm="gauss-seidel"
+        "guidance", stop_time=STOP, algorithm="gauss-seidel", extrapolation=0
     )  # the scene's "auto" would be monolithic
-    assert ds.attrs["status"] == "ok"
+    assert ds.attrs["status"] == "ok" and ds.attrs["extrapolation"] == ref.attrs["extrapolation"] == 0
     assert ds.attrs["algorithm"] == "gauss-seidel" and ds.attrs["macro_step"] == 5e-4
     ct, ct_ref = float(ds["contact_time"]), float(ref["contact_time"])
     assert 0.09 < ct_ref < 0.12
@@ -155,3 +159,27 @@ def test_a_port_connected_in_part_is_refused(guidance_ssp: Path, tmp_path: Path)
             dst.writestr(item, data)
     with pytest.raises(cosim.CosimError, match=r"finger\.force: only whole ports"):
         cosim.run(broken)
+
+
+def test_a_monolithic_scene_runs_back_with_jacobi(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    """Adduction names ``algorithm = "monolithic"`` (its mirror symmetry): its archive's CS FMUs run
+    with Jacobi, every unit advanced alike, so the two fingers stay mirror images; the scene's own
+    Jacobi run (ME FMUs) agrees within the integrators' tolerance. ``--algorithm monolithic`` on an
+    archive is one line."""
+    stop = 0.01  # [s] the approach; contact is at 18.8 ms
+    path = ssp.export_ssp("adduction", tmp_path / "adduction.ssp", overrides={"master.extrapolation": 0})
+    ds = cosim.run(path, stop_time=stop)
+    assert ds.attrs["algorithm"] == "jacobi" and ds.attrs["algorithm_requested"] == "monolithic"
+    ref = cosim.run("adduction", stop_time=stop, algorithm="jacobi", extrapolation=0)
+    tips = [v for v in ds.data_vars if str(v).endswith("__tip_position")]
+    assert len(tips) == 2
+    for name in tips:
+        dev = np.abs(ds[name].values - ref[name].values).max()
+        assert dev <= RUN_BACK_TIP
+    a, b = (ds[name].values for name in tips)
+    assert (
+        np.abs(a[:, 0] - b[:, 0]).max() <= 1e-12 and np.abs(a[:, 1] + b[:, 1]).max() <= 1e-12
+    )  # mirror in y
+    assert main(["run", str(path), "--algorithm", "monolithic", "--stop-time", "0.001"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "monolithic" in err[0] and "co-simulation FMUs" in err[0]

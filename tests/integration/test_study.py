@@ -177,7 +177,7 @@ def test_sigkill_midway_then_resume(serial: xr.Dataset, grid_file: Path) -> None
     with log.open("wb") as stderr:
         proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=stderr, start_new_session=True)
     deadline = time.monotonic() + 120
-    while len(list(journal.glob("case-*.nc"))) < 2:
+    while len(list(journal.glob("case-*.json"))) < 2:
         assert proc.poll() is None, log.read_text()
         assert time.monotonic() < deadline
         time.sleep(0.05)
@@ -193,7 +193,7 @@ def test_sigkill_midway_then_resume(serial: xr.Dataset, grid_file: Path) -> None
     # the study file is readable after the kill: a complete earlier snapshot
     partial = results.read(out)
     assert partial.attrs["complete"] == 0 and partial.attrs["n_pending"] > 0
-    before = {p.name: p.read_bytes() for p in journal.glob("case-*.nc")}
+    before = {p.name: p.read_bytes() for p in journal.glob("case-*.json")}
     assert 2 <= len(before) < 8
     rerun = subprocess.run(cmd, capture_output=True, text=True, timeout=300)
     assert rerun.returncode == 0, rerun.stderr

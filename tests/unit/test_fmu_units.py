@@ -136,13 +136,15 @@ def test_an_fmu_that_cannot_roll_back_is_refused_by_the_algorithms_that_do():
         MasterSettings(algorithm="newton", step=0.01, stop_time=0.1),
         MasterSettings(algorithm="jacobi-iterated", step=0.01, stop_time=0.1),
         MasterSettings(algorithm="jacobi", step=0.01, stop_time=0.1, adaptive=True),
-        MasterSettings(algorithm="gauss-seidel", step=0.01, stop_time=0.1, extrapolation=1),
     ):
         with pytest.raises(CosimError, match="unit 'vdp' cannot roll back"):
             Master([unit], [], settings)
-    for algorithm in ("jacobi", "gauss-seidel", "auto"):  # auto: explicit Gauss-Seidel for a CS unit
-        r = Master([unit], [], MasterSettings(algorithm=algorithm, step=0.01, stop_time=0.1)).run()
+    # auto: explicit Gauss-Seidel for a CS unit; extrapolation starts at the order its points allow
+    for algorithm, x in (("jacobi", 0), ("gauss-seidel", 0), ("auto", None), ("gauss-seidel", 2)):
+        settings = MasterSettings(algorithm=algorithm, step=0.01, stop_time=0.1, extrapolation=x)
+        r = Master([unit], [], settings).run()
         assert r.status == "ok" and r.stats["macro_steps"] == 10, (algorithm, r.message)
+        assert r.stats["coupling_sweeps"] == 10, (algorithm, x)  # never a repeated (rolled back) sweep
     unit.close()
 
 
@@ -193,7 +195,12 @@ def test_each_fmu_is_unpacked_once_by_its_sha256_and_a_changed_file_gets_its_own
 
 @pytest.mark.parametrize(
     ("fmu", "parameters", "stop"),
-    [("fmi2/VanDerPol.fmu", {}, 3.0), ("fmi2/Dahlquist.fmu", {"k": -50.0}, 2.0)],  # the second diverges
+    [
+        ("fmi2/VanDerPol.fmu", {}, 3.0),
+        ("fmi2/Dahlquist.fmu", {"k": -50.0}, 2.0),  # diverges
+        ("fmi3/VanDerPol.fmu", {}, 3.0),
+        ("fmi3/Dahlquist.fmu", {"k": -50.0}, 2.0),  # diverges
+    ],
 )
 def test_the_masters_fast_path_for_unconnected_units_gives_the_general_paths_result(
     monkeypatch, fmu, parameters, stop

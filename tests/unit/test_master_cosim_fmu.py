@@ -49,7 +49,7 @@ def test_coupled_with_a_model_exchange_fmu_it_gives_the_same_jacobi_result(cs_fm
     # zero-order hold both runs compute the same sequence, up to the ME unit's integrator error
     # (CVODE at rtol 1e-10, restarted at each of the 100 macro steps)
     _, path = cs_fmu
-    st = MasterSettings(algorithm="jacobi", step=0.01, stop_time=1.0)
+    st = MasterSettings(algorithm="jacobi", step=0.01, stop_time=1.0, extrapolation=0)
     mixed = linear.simulate(OSC, st, replace={"b": _b(path)})
     pure = linear.simulate(OSC, st)
     assert mixed.status == "ok" and pure.status == "ok"

@@ -13,7 +13,16 @@
  *   VR_Y  .. +NY     outputs
  *   VR_DX .. +NX     state derivatives der(<state>)
  *   VR_ST .. +3      integrator statistics (local): internal steps, rejected steps, rhs evaluations
+ *   VR_UR .. +NUD    references reference_<input> of the inputs carried as deviations (parameters)
+ *   VR_YR .. +NYD    references reference_<output> of the outputs also given as deviations (parameters)
+ *   VR_YD .. +NYD    the deviations delta_<output> = output - reference_<output> (outputs)
  * Any other value reference is an error (no read or write out of bounds).
+ *
+ * Deviation ports (NUD, NYD > 0; `cosim export --target fmpy`, docs/export.md): the input
+ * UD_INDEX[j] is written and read as a deviation delta_<input> from its reference, and the model
+ * sees reference + deviation; the output YD_INDEX[j] is also readable as delta_<output>.  With the
+ * references at the consistent initial values, an importer that starts every connection at 0
+ * hands each FMU its consistent initial inputs.  NUD = NYD = 0 leaves the FMU as it was.
  *
  * The co-simulation step (cs_do_step): 3-stage Radau IIA collocation (order 5, L-stable, so
  * stiff parts take steps set by accuracy, not stability), simplified Newton iterations with the
@@ -42,7 +51,16 @@
 #define VR_Y (VR_X0 + NX)
 #define VR_DX (VR_Y + NY)
 #define VR_ST (VR_DX + NX)
-#define NVR (VR_ST + 3)
+#ifndef NUD
+#define NUD 0
+#endif
+#ifndef NYD
+#define NYD 0
+#endif
+#define VR_UR (VR_ST + 3)
+#define VR_YR (VR_UR + NUD)
+#define VR_YD (VR_YR + NYD)
+#define NVR (VR_YD + NYD)
 #define NS (3 * NX)
 #define NVEC (NX > 0 ? NX : 1)
 #define NSVEC (NS > 0 ? NS : 1)
@@ -86,6 +104,7 @@ typedef struct {
   const int* P;
   double xdot_tmp[NVEC];
   double y_tmp[NY > 0 ? NY : 1];
+  double u_eff[NU > 0 ? NU : 1]; /* the model's inputs: reference + deviation (NUD > 0) */
 } cs_model;
 
 static const double RADAU_A[3][3] = {
@@ -127,10 +146,21 @@ static void cs_reset(cs_model* m) {
   m->s.jac_id = 0;
 }
 
+/* The inputs the model sees: the stored inputs, plus the reference of each deviation input. */
+static const double* cs_inputs(cs_model* m) {
+#if NUD > 0
+  memcpy(m->u_eff, m->s.v + VR_U, sizeof(double) * NU);
+  for (int j = 0; j < NUD; ++j) m->u_eff[UD_INDEX[j]] += m->s.v[VR_UR + j];
+  return m->u_eff;
+#else
+  return m->s.v + VR_U;
+#endif
+}
+
 /* f(x, u, p) at the given states; xdot and y may be NULL. */
 static int cs_rhs(cs_model* m, const double* x, double* xdot, double* y) {
   m->arg[0] = x;
-  m->arg[1] = m->s.v + VR_U;
+  m->arg[1] = cs_inputs(m);
   m->arg[2] = m->s.v + VR_P;
   m->res[0] = xdot ? xdot : m->xdot_tmp;
   m->res[1] = y ? y : m->y_tmp;
@@ -142,7 +172,7 @@ static int cs_rhs(cs_model* m, const double* x, double* xdot, double* y) {
 static int cs_fwd(cs_model* m, const double* dx, const double* du, const double* dp, double* dxdot,
                   double* dy) {
   m->arg[0] = m->s.v + VR_X;
-  m->arg[1] = m->s.v + VR_U;
+  m->arg[1] = cs_inputs(m);
   m->arg[2] = m->s.v + VR_P;
   m->arg[3] = dx;
   m->arg[4] = du;
@@ -170,7 +200,7 @@ static int cs_finite(const cs_model* m) {
 }
 
 /* Which block a value reference is in. */
-enum { K_TIME, K_X, K_U, K_P, K_X0, K_Y, K_DX, K_ST, K_BAD };
+enum { K_TIME, K_X, K_U, K_P, K_X0, K_Y, K_DX, K_ST, K_UR, K_YR, K_YD, K_BAD };
 
 static int cs_kind(unsigned int vr) {
   if (vr == VR_TIME) return K_TIME;
@@ -181,7 +211,10 @@ static int cs_kind(unsigned int vr) {
   if (vr < VR_Y) return K_X0;
   if (vr < VR_DX) return K_Y;
   if (vr < VR_ST) return K_DX;
-  return K_ST;
+  if (vr < VR_UR) return K_ST;
+  if (vr < VR_YR) return K_UR;
+  if (vr < VR_YD) return K_YR;
+  return K_YD;
 }
 
 /* Copy the *_start parameters into the states (end of initialization). */
@@ -401,8 +434,11 @@ static int cs_directional(cs_model* m, const unsigned int* unknowns, size_t n_un
     unsigned int vr = knowns[k];
     switch (cs_kind(vr)) {
       case K_X: dx[vr - VR_X] = seed[k]; break;
-      case K_U: du[vr - VR_U] = seed[k]; break;
+      case K_U: du[vr - VR_U] += seed[k]; break;
       case K_P: dp[vr - VR_P] = seed[k]; break;
+#if NUD > 0
+      case K_UR: du[UD_INDEX[vr - VR_UR]] += seed[k]; break; /* the model sees reference + deviation */
+#endif
       default: return 1;
     }
   }
@@ -411,6 +447,9 @@ static int cs_directional(cs_model* m, const unsigned int* unknowns, size_t n_un
     unsigned int vr = unknowns[k];
     switch (cs_kind(vr)) {
       case K_Y: sens[k] = dy[vr - VR_Y]; break;
+#if NYD > 0
+      case K_YD: sens[k] = dy[YD_INDEX[vr - VR_YD]]; break;
+#endif
       case K_DX: sens[k] = dxdot[vr - VR_DX]; break;
       case K_X: sens[k] = dx[vr - VR_X]; break;
       default: return 1;
@@ -424,7 +463,16 @@ static int cs_get(cs_model* m, const unsigned int* vrs, size_t n, double* values
   for (size_t k = 0; k < n; ++k)
     if (vrs[k] >= NVR) return 1;
   if (m->s.phase >= 1 && cs_evaluate(m)) return 2;
-  for (size_t k = 0; k < n; ++k) values[k] = m->s.v[vrs[k]];
+  for (size_t k = 0; k < n; ++k) {
+#if NYD > 0
+    if (vrs[k] >= VR_YD) { /* a deviation output */
+      unsigned int j = vrs[k] - VR_YD;
+      values[k] = m->s.v[VR_Y + YD_INDEX[j]] - m->s.v[VR_YR + j];
+      continue;
+    }
+#endif
+    values[k] = m->s.v[vrs[k]];
+  }
   return 0;
 }
 
@@ -434,7 +482,7 @@ static int cs_set(cs_model* m, const unsigned int* vrs, size_t n, const double* 
   for (size_t k = 0; k < n; ++k) {
     int kind = cs_kind(vrs[k]);
     if (kind == K_U || (kind == K_P && m->s.phase < 3)) continue;
-    if (kind == K_X0 && m->s.phase < 2) continue;
+    if ((kind == K_X0 || kind == K_UR || kind == K_YR) && m->s.phase < 2) continue;
     if (kind == K_X && states_writable) continue;
     return 1;
   }
