@@ -422,6 +422,32 @@ def cmd_export(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_grasp(args: argparse.Namespace) -> int:
+    """``cosim grasp SCENE``: the largest force pulse a held object's grasp survives (docs/hand.md)."""
+    from cosim.analysis import grasp
+
+    base = _parse_sets(args.set)
+    cases = [("as set", base)]
+    if args.compare:
+        cases.append((" ".join(args.compare), {**base, **_parse_sets(args.compare)}))
+    found = []
+    for label, overrides in cases:
+        search = grasp.largest_pulse(args.scene, overrides, start=args.start, resolution=args.resolution)
+        found.append(search)
+        lost = "none up to the last doubling" if search.lost == float("inf") else f"{search.lost:.4g} N"
+        print(f"grasp {args.scene} ({label}): survives {search.survived:.4g} N, lost at {lost} ", end="")
+        print(f"({len(search.runs)} runs, resolution {search.resolution:g} N)")
+        if not search.held_without_pulse:
+            print("  not held even without a pulse")
+        for amplitude, ok, displacement in search.runs:
+            verdict = "held" if ok else "lost"
+            print(f"  {amplitude:8.4g} N  {verdict}  final displacement {1e3 * displacement:.3g} mm")
+    if len(found) == 2 and found[1].survived > 0:
+        change = found[0].survived / found[1].survived - 1.0
+        print(f"  change against '{cases[1][0]}': {100 * change:+.0f} %")
+    return 0
+
+
 class _Parser(argparse.ArgumentParser):
     """argparse with the one-line error contract: ``cosim: error: ...`` and exit 2, no usage block."""
 
@@ -561,6 +587,25 @@ def parser() -> argparse.ArgumentParser:
         "--stop-time", type=float, help="stop time of the default experiment [s] (default: the scene's)"
     )
     ex.set_defaults(func=cmd_export)
+    gr = sub.add_parser(
+        "grasp", help="largest force pulse a held object's grasp survives, by bisection (docs/hand.md)"
+    )
+    gr.add_argument("scene", help="a scene with a held_object part (e.g. hand_stabilisation)")
+    gr.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="override a scene key")
+    gr.add_argument(
+        "--compare",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="search again with these overrides too (e.g. parts.palm_magnet.params.remanence=0T) and compare",
+    )
+    gr.add_argument(
+        "--start", type=float, default=1.0, help="first upper guess of the amplitude [N] (default 1)"
+    )
+    gr.add_argument(
+        "--resolution", type=float, default=0.05, help="bracket width to stop at [N] (default 0.05)"
+    )
+    gr.set_defaults(func=cmd_grasp)
     return p
 
 

@@ -6,6 +6,7 @@ the largest force pulse the grasp survives (cosim.analysis.grasp).  Shortened ru
 from __future__ import annotations
 
 import math
+import re
 
 import numpy as np
 import pytest
@@ -13,7 +14,6 @@ from cosim_models import MU0, STANDARD_GRAVITY
 
 import cosim
 from cosim import cli
-from cosim.analysis import grasp
 
 pytestmark = pytest.mark.slow
 
@@ -51,16 +51,29 @@ def test_with_magnets_the_palm_holds_the_ball() -> None:
     assert float(ds["final_normal_force"]) == 0.0  # the fingertips are not needed
 
 
-def test_a_coarse_bisection_brackets_the_largest_pulse() -> None:
-    search = grasp.largest_pulse("hand_stabilisation", {**SHORT, **NO_MAGNETS}, start=1.0, resolution=0.5)
-    assert search.held_without_pulse
-    assert 0 < search.lost - search.survived <= 0.5
-    held = [a for a, ok, _ in search.runs if ok]
-    lost = [a for a, ok, _ in search.runs if not ok]
-    assert max(held) == search.survived and min(lost) == search.lost  # consistent with monotonic survival
-    # the survival criterion: a lost run ends more than 5 mm from the held pose
-    assert all(disp >= 5e-3 for _, ok, disp in search.runs if not ok)
-    assert all(disp < 5e-3 for _, ok, disp in search.runs if ok)
+def test_a_coarse_bisection_brackets_the_largest_pulse(capsys: pytest.CaptureFixture[str]) -> None:
+    """``cosim grasp``: the bisection's bracket and every run, each consistent with the survival
+    criterion (a lost run ends more than the 5 mm hold tolerance from the held pose)."""
+    sets = [f"{k}={v}" for k, v in {**SHORT, **NO_MAGNETS}.items()]
+    argv = ["grasp", "hand_stabilisation", "--resolution", "0.5", "--start", "1"]
+    assert cli.main([*argv, *(a for kv in sets for a in ("--set", kv))]) == 0
+    lines = capsys.readouterr().out.splitlines()
+    head = re.match(r"grasp hand_stabilisation \(as set\): survives (\S+) N, lost at (\S+) N", lines[0])
+    assert head is not None, lines[0]
+    survived, lost = float(head[1]), float(head[2])
+    assert 0 < lost - survived <= 0.5
+    runs = [re.match(r"\s*(\S+) N  (held|lost)  final displacement (\S+) mm", line) for line in lines[1:]]
+    assert runs and all(runs)
+    held = [(float(m[1]), float(m[3])) for m in runs if m and m[2] == "held"]
+    gone = [(float(m[1]), float(m[3])) for m in runs if m and m[2] == "lost"]
+    assert max(a for a, _ in held) == survived and min(a for a, _ in gone) == lost  # monotonic survival
+    assert all(disp >= 5.0 for _, disp in gone) and all(disp < 5.0 for _, disp in held)
+
+
+def test_grasp_needs_a_held_object(capsys: pytest.CaptureFixture[str]) -> None:
+    assert cli.main(["grasp", "guidance"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.startswith("cosim: error: ") and "report.held_object" in err and "\n" not in err
 
 
 @pytest.mark.parametrize(
