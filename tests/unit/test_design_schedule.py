@@ -14,6 +14,7 @@ from cosim_models import winding as wdg
 from scipy.integrate import solve_ivp
 
 from cosim.config import params
+from cosim.design import driver
 from cosim.design import optimise as opt
 from cosim.design import search as srch
 from cosim.design import spec as spec_mod
@@ -290,3 +291,31 @@ def test_predict_margin_is_a_safety_margin_on_the_prediction() -> None:
     after = Check("paper", None, pts, predicted, study, 0.6, False, 0.35)
     assert before.agreement == pytest.approx(2 / 3) and len(before.disagreements()) == 1
     assert after.agreement == 1.0 and after.disagreements() == []
+
+
+def test_driver_fmu_follows_the_boost_hold_schedule(tmp_path: Path) -> None:
+    """The driver FMU (the project's FMI 2.0 CS exporter, its clock a state) in FMPy: voltage =
+    clamp(i_ref(t) R, -V_max, V_max) at every output point, the boost clamped at the supply, the
+    ramp linear, the hold i_h R; written again only when its content changes."""
+    import fmpy
+
+    path = driver.build(tmp_path)
+    stamp = path.stat().st_mtime_ns
+    assert driver.build(tmp_path).stat().st_mtime_ns == stamp  # the same FMU: not copied again
+    ib, ih, tb, tr, vmax, r = 1.0, 0.25, 0.1, 0.02, 12.0, 20.0  # [A, A, s, s, V, Ohm]
+    start = {"current_boost": ib, "current_hold": ih, "boost_time": tb, "ramp_time": tr, "voltage_max": vmax}
+    res = fmpy.simulate_fmu(
+        str(path),
+        stop_time=0.2,
+        step_size=1e-3,
+        output_interval=1e-3,
+        start_values={**start, "resistance": r},
+        output=["voltage", "clock"],
+    )
+    t = res["time"]
+    np.testing.assert_allclose(res["clock"], t, rtol=0, atol=1e-12)  # the clock state is the time
+    s = t - tb
+    eps = driver.EDGE * max(tb, 1.0)
+    i_ref = np.where(s + eps < 0, ib, np.where(s + eps < tr, ib + (ih - ib) * s / tr, ih))
+    np.testing.assert_allclose(res["voltage"], np.clip(i_ref * r, -vmax, vmax), rtol=0, atol=1e-9)
+    assert res["voltage"][0] == vmax and res["voltage"][-1] == pytest.approx(ih * r, abs=1e-12)
