@@ -77,22 +77,6 @@ SCENE = {
     ),
 }
 PARAMETERS = parameter_schema(model.PARAMS)
-NEUTRAL = {
-    "magnet_offset_x": 0.0,
-    "magnet_offset_y": 0.0,
-    "magnet_offset_z": 0.0,
-    "gravity_x": 0.0,
-    "gravity_y": 0.0,
-    "gravity_z": -STANDARD_GRAVITY,
-    "pulse_amplitude": 0.0,
-    "pulse_direction_x": 0.0,
-    "pulse_direction_y": 0.0,
-    "pulse_direction_z": -1.0,
-    "pulse_start": 0.0,
-    "pulse_duration": 0.0,
-    "pulse_rise": 1e-3,
-}
-"""Start values of the scene parameters in the FMU (the scene's are set at instantiation)."""
 
 
 def check(source: str, name: str, part: dict[str, Any], parts: dict[str, dict[str, Any]], load: Any) -> None:
@@ -140,14 +124,25 @@ def expand(source: str, name: str, part: dict[str, Any]) -> Expansion:
     return {contact: table}, connections
 
 
-def _scene_values(ctx: BuildContext, name: str, part: dict[str, Any]) -> dict[str, float]:
-    v = dict(ctx.psets[name].values)
-    direction = unit_vector(ctx.src, f"parts.{name}.pulse_direction", part["pulse_direction"])
-    for c, g, d, o in zip("xyz", ctx.scene.scene["gravity"], direction, part["magnet_offset"], strict=True):
+def scene_parameters(source: str, name: str, part: dict[str, Any], gravity: Any) -> dict[str, float]:
+    """The FMU's scene parameters from a ``held_object`` table and the scene's ``gravity`` [m/s2]."""
+    direction = unit_vector(source, f"parts.{name}.pulse_direction", part["pulse_direction"])
+    v: dict[str, float] = {}
+    for c, g, d, o in zip("xyz", gravity, direction, part["magnet_offset"], strict=True):
         v[f"gravity_{c}"], v[f"pulse_direction_{c}"], v[f"magnet_offset_{c}"] = float(g), float(d), float(o)
     for k in ("pulse_amplitude", "pulse_start", "pulse_duration", "pulse_rise"):
         v[k] = float(part[k])
     return v
+
+
+NEUTRAL = scene_parameters(
+    "held_object defaults",
+    "object",
+    {k: f.default for k, f in SCENE.items() if not f.required},
+    (0.0, 0.0, -STANDARD_GRAVITY),
+)
+"""Start values of the scene parameters in the FMU: the scene table's defaults and standard
+gravity (the scene's are set at instantiation)."""
 
 
 def fmu_block(pset: ParameterSet) -> Block:
@@ -159,7 +154,9 @@ def fmu_block(pset: ParameterSet) -> Block:
 def build(ctx: BuildContext, name: str, part: dict[str, Any]) -> None:
     """The object's FMU unit; the pose of the magnet it carries."""
     pos = tuple(float(c) for c in part["position"])
-    block = model.block(_scene_values(ctx, name, part), pos)
+    block = model.block(
+        {**ctx.psets[name].values, **scene_parameters(ctx.src, name, part, ctx.scene.scene["gravity"])}, pos
+    )
     ctx.fmu_unit(name, block, fmu_block(ctx.psets[name]), np.asarray(block.x0))
     centre = np.asarray(pos)
     if part["magnet"]:
