@@ -19,7 +19,9 @@ or in the journal.  When every case is done the journal is removed.
 
 from __future__ import annotations
 
+import contextlib
 import ctypes
+import gc
 import json
 import logging
 import math
@@ -32,7 +34,7 @@ import time
 import tomllib
 import traceback
 from collections import deque
-from collections.abc import Callable, Iterable
+from collections.abc import Callable, Iterable, Iterator
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
 from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass
@@ -314,6 +316,20 @@ def _pool_context() -> tuple[multiprocessing.context.BaseContext, bool]:
     return server or multiprocessing.get_context("spawn"), server is not None
 
 
+@contextlib.contextmanager
+def frozen_heap() -> Iterator[None]:
+    """Fork worker processes inside this: every object of this process is in the garbage collector's
+    permanent generation meanwhile (:func:`gc.freeze`), so that a forked child's collections never
+    traverse the heap it inherited.  A traversal writes to every page of it, which the kernel then
+    copies: about 0.1 s of CPU in each new worker, during which a Dask scheduler in this process
+    took 0.1 s to admit a client (measured with 2 forked workers on 2 cores)."""
+    gc.freeze()
+    try:
+        yield
+    finally:
+        gc.unfreeze()
+
+
 def _start_pool(workers: int) -> ProcessPoolExecutor:
     """A process pool of ``workers`` started workers (so that a case can be blamed for killing one)."""
     ctx, via_server = _pool_context()
@@ -321,7 +337,9 @@ def _start_pool(workers: int) -> ProcessPoolExecutor:
         workers, mp_context=ctx, initializer=_worker_init, initargs=(os.getpid(), via_server)
     )
     try:
-        for ping in [ex.submit(_ping) for _ in range(workers)]:
+        with frozen_heap():  # the workers are forked on the first submission
+            pings = [ex.submit(_ping) for _ in range(workers)]
+        for ping in pings:
             ping.result()
     except BrokenProcessPool:
         _stop_pool(ex)
@@ -416,9 +434,10 @@ QUIET_WORKERS = {
     "distributed.worker.memory.monitor-interval": "1s",
     "distributed.admin.system-monitor.interval": "2s",
 }
-"""Dask settings of the workers :func:`local_cluster` starts: the statistical profiler (a thread
-sampling every 10 ms) off, the event loop's health check (20 ms), the nanny's memory poll
-(100 ms) and the system monitor (0.5 s) less often.  Each of these threads takes the GIL from a
+"""Dask settings of the workers and the scheduler of the clusters a study starts (:func:`local_cluster`,
+:class:`cosim.study.dask_run.ForkedCluster`): the statistical profiler (a thread sampling every
+10 ms) off, the event loop's health check (20 ms), the nanny's memory poll (100 ms) and the
+system monitor (0.5 s) less often.  Each of these threads takes the GIL from a
 case whose right-hand side runs in Python through ctypes callbacks; with them the example study
 took 3.5-4.0 s on a LocalCluster of 2 against 4.0-5.5 s without (side by side, load 2.3-2.5)."""
 
@@ -598,7 +617,11 @@ def _study(st: Study, out: Path, workers: int | None, scheduler: Any, progress: 
             _pool(specs, n_workers, handle, pool)
     finally:
         bar.close()
-        ds = snapshot()
+        try:
+            ds = snapshot()
+        finally:
+            if forked is not None:  # after the last snapshot: the study's result does not wait for it
+                forked.close()
     if ds.attrs["complete"]:
         journal.remove()
     return ds
