@@ -508,18 +508,16 @@ def _start_workers(
     return None, None
 
 
-def _first_snapshot(snapshot: Callable[[], Any], pool: Any, forked: Any) -> None:
-    """The study file's first snapshot, while the pool's first cases run (the forked Dask cluster
-    takes it once its cases are submitted: :func:`cosim.study.dask_run.run`); the workers are
-    stopped if it fails."""
+def _first_snapshot(snapshot: Callable[[], Any], pool: Any, dask: bool) -> None:
+    """The study file's first snapshot, while the pool's first cases run (on Dask, once the first
+    cases are submitted: :func:`cosim.study.dask_run.run`); the pool is stopped if it fails."""
+    if dask:
+        return
     try:
-        if forked is None:
-            snapshot()
+        snapshot()
     except BaseException:
         if pool:
             _stop_pool(pool[0])
-        if forked:
-            forked.close()
         raise
 
 
@@ -580,7 +578,7 @@ def _study(st: Study, out: Path, workers: int | None, scheduler: Any, progress: 
     statuses = ("ok", "failed", "stopped", "inaccurate", "error")
     counts = {s: sum(r["status"] == s for r in records.values()) for s in statuses}
     pool, forked = _start_workers(specs, executor, n_workers, forkable)
-    _first_snapshot(snapshot, pool, forked)
+    _first_snapshot(snapshot, pool, executor == "dask")
 
     class Bar(tqdm):
         monitor_interval = 0  # no tqdm monitor thread, which outlives the bar: later pools fork too
