@@ -150,8 +150,9 @@ def run(
         if cluster is None:  # every case ran while it started
             state["workers"] = workers
             return
-    if forked is not None or cluster is not None:
-        client = Client(forked.cluster if forked is not None else cluster)
+    ours = forked.cluster if forked is not None else cluster  # a cluster this study started
+    if ours is not None:
+        client = Client(ours)
     elif isinstance(scheduler, str):
         try:
             client = Client(scheduler, timeout="10s")
@@ -161,9 +162,8 @@ def run(
             ) from None
     else:
         client = scheduler  # a distributed.Client given by the caller
-    ours = forked is not None or cluster is not None
-    state["workers"] = workers if ours else len(client.scheduler_info().get("workers", {}))
-    tasks = _Tasks(client, tag, (lambda: workers) if ours else (lambda: _threads(client)))
+    state["workers"] = workers if ours is not None else len(client.scheduler_info().get("workers", {}))
+    tasks = _Tasks(client, tag, (lambda: workers) if ours is not None else (lambda: _threads(client)))
     try:
         left = tasks.run(specs, handle, forked, submitted)
         if left:  # every forked worker died: the rest on a process pool
